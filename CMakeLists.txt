@@ -1,0 +1,61 @@
+cmake_minimum_required(VERSION 3.18)
+project(sfmlearner VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SFM_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(SFM_BUILD_APP "Build the sfmlearner library and executable (needs OpenCV, Eigen, yaml-cpp, spdlog)" ON)
+option(SFM_USE_PCH "Precompile the LibTorch headers (much faster builds)" ON)
+
+# LibTorch: Debian's libtorch-dev ships TorchConfig.cmake; a CUDA libtorch is
+# found the same way through CMAKE_PREFIX_PATH / Torch_DIR.
+find_package(Torch REQUIRED)
+
+# Warnings on for our code; LibTorch headers are included as system headers so
+# their own warnings do not drown ours.
+function(sfm_target_defaults target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra)
+  get_target_property(_type ${target} TYPE)
+  if(_type STREQUAL "EXECUTABLE")
+    # The shared PCH is built as -fPIC; executables use the same flag (PIC
+    # objects link into PIE executables) so the PCH stays valid for them.
+    set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE OFF)
+    target_compile_options(${target} PRIVATE -fPIC)
+  endif()
+  if(SFM_USE_PCH AND NOT _type STREQUAL "INTERFACE_LIBRARY")
+    target_precompile_headers(${target} REUSE_FROM sfm_pch)
+  endif()
+endfunction()
+
+# One precompiled <torch/torch.h> shared by every target: parsing LibTorch's
+# headers dominates compile time otherwise (about 20 s per file on 2 cores).
+add_library(sfm_pch OBJECT cmake/pch.cc)
+target_link_libraries(sfm_pch PRIVATE torch)
+target_compile_options(sfm_pch PRIVATE -Wall -Wextra)
+if(SFM_USE_PCH)
+  target_precompile_headers(sfm_pch PRIVATE <torch/torch.h>)
+endif()
+
+add_subdirectory(geometry)
+add_subdirectory(models)
+add_subdirectory(losses)
+if(SFM_BUILD_APP)
+  find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
+  find_package(Eigen3 REQUIRED NO_MODULE)
+  find_package(yaml-cpp REQUIRED)
+  find_package(spdlog REQUIRED)
+  find_package(CLI11 CONFIG QUIET)  # header-only; Debian's libcli11-dev
+  add_subdirectory(sfmlearner)
+  add_subdirectory(tools)
+endif()
+
+if(SFM_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

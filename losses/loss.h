@@ -1,0 +1,65 @@
+// The SfMLearner objective (Zhou et al. 2017, Eq. 1-4, reference code) and the
+// variants later work added, each off by default.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <vector>
+
+#include "geometry/warp.h"
+
+namespace sfm::losses {
+
+enum class Smoothness {
+  SecondOrder,          // reference: |d_xx| + |d_xy| + |d_yx| + |d_yy| of the disparity
+  EdgeAwareFirstOrder,  // monodepth2: |d_x| e^{-|I_x|} + |d_y| e^{-|I_y|} on mean-normalised disparity
+};
+
+struct LossOptions {
+  int64_t num_scales = 4;
+  double smooth_weight = 0.5;  // lambda_s, divided by 2^s per scale
+  double exp_weight = 0.2;     // lambda_e, used when explainability logits are given
+  double ssim_weight = 0.0;    // 0: plain L1 (reference); 0.85: 0.85 (1-SSIM)/2 + 0.15 L1
+  bool min_reprojection = false;  // per-pixel minimum over sources instead of the sum
+  bool automask = false;          // drop pixels the unwarped source already explains better
+  Smoothness smoothness = Smoothness::SecondOrder;
+  bool smooth_on_depth = false;   // PyTorch port: smoothness on depth, weight /2.3 per scale
+  bool full_res_warp = false;     // monodepth2: upsample disparities, warp at full resolution
+  bool validity_mask = false;     // zero the error where samples fall outside the source
+  geometry::Padding padding = geometry::Padding::Zeros;
+  geometry::RotationMode rotation = geometry::RotationMode::Euler;
+};
+
+// Every term by name, so logs show each one. Scalars unless noted.
+struct LossTerms {
+  torch::Tensor total;
+  torch::Tensor photometric;     // summed over sources and scales
+  torch::Tensor explainability;  // lambda_e * cross-entropy (label 1); 0 without masks
+  torch::Tensor smoothness;      // weighted, summed over scales
+  torch::Tensor warped;          // [B,N,3,H,W] the sources warped at scale 0 (detached)
+  torch::Tensor valid;           // [B,N,1,H,W] their validity masks (detached)
+};
+
+// target [B,3,H,W] and sources [B,N,3,H,W] in [-1, 1]; K [B,3,3] at full
+// resolution; disparities: the network's scales, full resolution first,
+// [B,1,H/2^s,W/2^s]; pose [B,N,6] target -> source; exp_logits: empty, or
+// [B,2N,h_s,w_s] per scale.
+LossTerms sfm_loss(const torch::Tensor& target, const torch::Tensor& sources, const torch::Tensor& K,
+                   const std::vector<torch::Tensor>& disparities, const torch::Tensor& pose,
+                   const std::vector<torch::Tensor>& exp_logits, const LossOptions& options);
+
+// Building blocks, exposed for tests and for users composing their own loss.
+
+// Second-order smoothness: mean|d_xx| + mean|d_xy| + mean|d_yx| + mean|d_yy|. map [B,1,h,w].
+torch::Tensor second_order_smoothness(const torch::Tensor& map);
+// Edge-aware first-order smoothness of mean-normalised disparity. disp [B,1,h,w], image [B,3,h,w].
+torch::Tensor edge_aware_smoothness(const torch::Tensor& disp, const torch::Tensor& image);
+// Per-pixel (1 - SSIM) / 2 with 3x3 windows and reflection padding. [B,C,h,w] -> [B,C,h,w].
+torch::Tensor ssim_distance(const torch::Tensor& x, const torch::Tensor& y);
+// Per-pixel photometric error averaged over channels: [B,C,h,w] x 2 -> [B,1,h,w].
+torch::Tensor photometric_error(const torch::Tensor& warped, const torch::Tensor& target, double ssim_weight);
+// Cross-entropy of each logit pair against label 1 ("explainable"), averaged
+// over pixels and summed over sources. logits [B,2N,h,w].
+torch::Tensor explainability_regulariser(const torch::Tensor& logits);
+
+}  // namespace sfm::losses

@@ -1,0 +1,86 @@
+#include "models/dispnet.h"
+
+#include <array>
+#include <string>
+
+namespace sfm::models {
+
+namespace nn = torch::nn;
+namespace F = torch::nn::functional;
+
+namespace {
+constexpr std::array<int64_t, 7> kEncChannels{32, 64, 128, 256, 512, 512, 512};
+constexpr std::array<int64_t, 7> kEncKernels{7, 5, 3, 3, 3, 3, 3};
+constexpr std::array<int64_t, 7> kDecChannels{512, 512, 256, 128, 64, 32, 16};  // k = 7 .. 1
+constexpr double kDispScale = 10.0;
+constexpr double kMinDisp = 0.01;
+}  // namespace
+
+DispNetImpl::DispNetImpl(DispNetOptions opts) : options(opts) {
+  const bool bn = options.batch_norm;
+  auto ch = [&](int64_t c) { return scaled_channels(c, options.width); };
+
+  int64_t in = 3;
+  for (size_t i = 0; i < kEncChannels.size(); ++i) {
+    const int64_t c = ch(kEncChannels[i]), k = kEncKernels[i];
+    const std::string name = "cnv" + std::to_string(i + 1);
+    encoder.push_back(register_module(name, conv_relu(in, c, k, 2, bn)));
+    encoder.push_back(register_module(name + "b", conv_relu(c, c, k, 1, bn)));
+    in = c;
+  }
+  for (size_t j = 0; j < kDecChannels.size(); ++j) {
+    const int64_t level = 7 - static_cast<int64_t>(j);  // 7 .. 1
+    const int64_t c = ch(kDecChannels[j]);
+    upconvs.push_back(register_module("upcnv" + std::to_string(level), upconv_relu(in, c, 3, bn)));
+    // Skip for level k is cnv(k-1)b; level 1 has none. Levels 3..1 also take
+    // the upsampled coarser disparity.
+    const int64_t skip = level >= 2 ? ch(kEncChannels[level - 2]) : 0;
+    const int64_t disp = level <= 3 ? 1 : 0;
+    iconvs.push_back(register_module("icnv" + std::to_string(level), conv_relu(c + skip + disp, c, 3, 1, bn)));
+    if (level <= 4) {
+      disp_heads.push_back(register_module("disp" + std::to_string(level),
+                                           nn::Conv2d(nn::Conv2dOptions(c, 1, 3).padding(1))));
+    }
+    in = c;
+  }
+  init_weights(*this);
+}
+
+DispNetOutput DispNetImpl::forward(const torch::Tensor& image) {
+  TORCH_CHECK(image.dim() == 4 && image.size(1) == 3, "DispNet: image must be [B,3,H,W], got ",
+              image.sizes());
+  std::vector<torch::Tensor> skips;  // input, cnv1b, ..., cnv6b
+  skips.push_back(image);
+  auto x = image;
+  for (size_t i = 0; i < encoder.size(); i += 2) {
+    x = encoder[i + 1]->forward(encoder[i]->forward(x));
+    if (i + 2 < encoder.size()) skips.push_back(x);
+  }
+
+  DispNetOutput out;
+  torch::Tensor disp;
+  for (size_t j = 0; j < upconvs.size(); ++j) {
+    const int64_t level = 7 - static_cast<int64_t>(j);
+    const auto& skip = skips[level - 1];
+    auto up = align_to(upconvs[j]->forward(x), skip, options.align);
+    std::vector<torch::Tensor> parts;
+    parts.reserve(3);
+    parts.push_back(up);
+    if (level >= 2) parts.push_back(skip);
+    if (disp.defined()) {
+      auto up_disp = F::interpolate(disp, F::InterpolateFuncOptions()
+                                              .scale_factor(std::vector<double>{2.0, 2.0})
+                                              .mode(torch::kBilinear)
+                                              .align_corners(false));
+      parts.push_back(align_to(up_disp, skip, options.align));
+    }
+    x = iconvs[j]->forward(torch::cat(parts, 1));
+    if (level <= 4) {
+      disp = kDispScale * torch::sigmoid(disp_heads[4 - level]->forward(x)) + kMinDisp;
+      out.disparities.insert(out.disparities.begin(), disp);
+    }
+  }
+  return out;
+}
+
+}  // namespace sfm::models

@@ -1,0 +1,85 @@
+#include "models/posexpnet.h"
+
+#include <array>
+#include <string>
+
+namespace sfm::models {
+
+namespace nn = torch::nn;
+
+namespace {
+constexpr std::array<int64_t, 7> kEncChannels{16, 32, 64, 128, 256, 256, 256};
+constexpr std::array<int64_t, 7> kEncKernels{7, 5, 3, 3, 3, 3, 3};
+constexpr std::array<int64_t, 5> kUpChannels{256, 128, 64, 32, 16};  // upcnv5 .. upcnv1
+constexpr std::array<int64_t, 5> kUpKernels{3, 3, 3, 5, 7};
+constexpr double kPoseScale = 0.01;
+}  // namespace
+
+torch::Tensor explainability_mask(const torch::Tensor& logits) {
+  TORCH_CHECK(logits.dim() == 4 && logits.size(1) % 2 == 0,
+              "logits must be [B,2N,h,w], got ", logits.sizes());
+  const int64_t b = logits.size(0), n = logits.size(1) / 2, h = logits.size(2), w = logits.size(3);
+  return torch::softmax(logits.reshape({b, n, 2, h, w}), 2).select(2, 1);
+}
+
+PoseExpNetImpl::PoseExpNetImpl(PoseExpNetOptions opts) : options(opts) {
+  TORCH_CHECK(options.num_sources >= 1, "num_sources must be >= 1, got ", options.num_sources);
+  const bool bn = options.batch_norm;
+  auto ch = [&](int64_t c) { return scaled_channels(c, options.width); };
+  const int64_t n = options.num_sources;
+
+  int64_t in = 3 * (n + 1);
+  for (size_t i = 0; i < kEncChannels.size(); ++i) {
+    const int64_t c = ch(kEncChannels[i]);
+    encoder.push_back(register_module("conv" + std::to_string(i + 1),
+                                      conv_relu(in, c, kEncKernels[i], 2, bn)));
+    in = c;
+  }
+  pose_pred = register_module("pose_pred", nn::Conv2d(nn::Conv2dOptions(in, 6 * n, 1)));
+
+  if (options.explainability) {
+    in = ch(kEncChannels[4]);  // the mask decoder starts from conv5
+    for (size_t j = 0; j < kUpChannels.size(); ++j) {
+      const int64_t c = ch(kUpChannels[j]);
+      upconvs.push_back(register_module("upcnv" + std::to_string(5 - j),
+                                        upconv_relu(in, c, kUpKernels[j], bn)));
+      if (j >= 1) {
+        mask_preds.push_back(register_module("mask" + std::to_string(5 - j),
+                                             nn::Conv2d(nn::Conv2dOptions(c, 2 * n, 3).padding(1))));
+      }
+      in = c;
+    }
+  }
+  init_weights(*this);
+}
+
+PoseExpOutput PoseExpNetImpl::forward(const torch::Tensor& target, const torch::Tensor& sources) {
+  const int64_t n = options.num_sources;
+  TORCH_CHECK(target.dim() == 4 && target.size(1) == 3, "PoseExpNet: target must be [B,3,H,W], got ",
+              target.sizes());
+  TORCH_CHECK(sources.dim() == 4 && sources.size(1) == 3 * n && sources.size(0) == target.size(0) &&
+                  sources.size(2) == target.size(2) && sources.size(3) == target.size(3),
+              "PoseExpNet: sources must be [B,", 3 * n, ",H,W] matching target ", target.sizes(),
+              ", got ", sources.sizes());
+  auto x = torch::cat({target, sources}, 1);
+  std::vector<torch::Tensor> feats{x};  // input, conv1 .. conv7
+  for (auto& layer : encoder) {
+    x = layer->forward(x);
+    feats.push_back(x);
+  }
+  PoseExpOutput out;
+  out.pose = kPoseScale * pose_pred->forward(x).mean({2, 3}).reshape({-1, n, 6});
+
+  if (options.explainability) {
+    // upcnv5 .. upcnv1 are aligned to conv4 .. conv1 and the input: a no-op when
+    // H and W are multiples of 32, as in the reference at 128 x 416.
+    auto m = feats[5];
+    for (size_t j = 0; j < upconvs.size(); ++j) {
+      m = align_to(upconvs[j]->forward(m), feats[4 - j], options.align);
+      if (j >= 1) out.exp_logits.insert(out.exp_logits.begin(), mask_preds[j - 1]->forward(m));
+    }
+  }
+  return out;
+}
+
+}  // namespace sfm::models

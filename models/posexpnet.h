@@ -1,0 +1,46 @@
+// PoseExpNet: 6-DoF target->source motion and multi-scale explainability
+// masks from a snippet (Zhou et al. 2017, Fig. 4b).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <vector>
+
+#include "models/blocks.h"
+
+namespace sfm::models {
+
+struct PoseExpNetOptions {
+  int64_t num_sources = 2;     // N: 2 for 3-frame snippets, 4 for 5-frame
+  bool explainability = true;  // build the mask decoder
+  double width = 1.0;          // channel multiplier; 1.0 is the paper's network
+  bool batch_norm = false;
+  Align align = Align::Resize;  // mask decoder alignment for sizes not divisible by 32
+};
+
+struct PoseExpOutput {
+  torch::Tensor pose;  // [B,N,6] (tx, ty, tz, rx, ry, rz), target -> source i
+  // Explainability logits [B,2N,H/2^s,W/2^s], s = 0..3, full resolution first;
+  // channels (2i, 2i+1) belong to source i. Empty when explainability is off.
+  std::vector<torch::Tensor> exp_logits;
+};
+
+// Softmax over each channel pair; the second channel is E_s ("explainable").
+// logits [B,2N,h,w] -> [B,N,h,w] in (0, 1)
+torch::Tensor explainability_mask(const torch::Tensor& logits);
+
+struct PoseExpNetImpl : torch::nn::Module {
+  explicit PoseExpNetImpl(PoseExpNetOptions options = {});
+
+  // target [B,3,H,W], sources [B,3N,H,W] (frames concatenated on channels) -> PoseExpOutput
+  PoseExpOutput forward(const torch::Tensor& target, const torch::Tensor& sources);
+
+  PoseExpNetOptions options;
+  std::vector<torch::nn::Sequential> encoder;  // conv1 .. conv7
+  torch::nn::Conv2d pose_pred{nullptr};
+  std::vector<torch::nn::Sequential> upconvs;  // upcnv5 .. upcnv1
+  std::vector<torch::nn::Conv2d> mask_preds;   // mask4 .. mask1
+};
+TORCH_MODULE(PoseExpNet);
+
+}  // namespace sfm::models

@@ -1,0 +1,13 @@
+add_library(sfmlearner
+  error.cc
+  kitti.cc
+  text_io.cc
+)
+target_include_directories(sfmlearner PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+  $<INSTALL_INTERFACE:include>)
+target_link_libraries(sfmlearner
+  PUBLIC sfm_geometry sfm_models sfm_losses ${OpenCV_LIBS} Eigen3::Eigen
+  PRIVATE yaml-cpp spdlog::spdlog)
+target_include_directories(sfmlearner SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+sfm_target_defaults(sfmlearner)

@@ -1,0 +1,231 @@
+#include "losses/loss.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace sfm::losses {
+namespace {
+
+using torch::Tensor;
+
+Tensor make_K(int64_t b, double f, double cx, double cy) {
+  return torch::tensor({{f, 0.0, cx}, {0.0, f, cy}, {0.0, 0.0, 1.0}}, torch::kDouble).expand({b, 3, 3}).contiguous();
+}
+
+// Disparity pyramid, constant value d.
+std::vector<Tensor> constant_disp(int64_t b, int64_t h, int64_t w, double d) {
+  std::vector<Tensor> out;
+  for (int64_t s = 0; s < 4; ++s) out.push_back(torch::full({b, 1, h >> s, w >> s}, d, torch::kDouble));
+  return out;
+}
+
+// Horizontal ramp image [B,3,H,W] in [-1, 1]: bilinear sampling is exact on it,
+// and area downsampling keeps it a ramp.
+Tensor ramp(int64_t b, int64_t h, int64_t w) {
+  auto u = torch::arange(w, torch::kDouble).view({1, 1, 1, w}).expand({b, 3, h, w});
+  return (u / (w - 1) * 2 - 1).contiguous();
+}
+
+TEST(Smoothness, ConstantAndLinearMapsHaveNone) {
+  const auto c = torch::full({2, 1, 8, 8}, 3.0);
+  EXPECT_EQ(second_order_smoothness(c).item<float>(), 0.0f);
+  EXPECT_NEAR(edge_aware_smoothness(c, torch::rand({2, 3, 8, 8})).item<float>(), 0.0f, 1e-7);
+  // A linear map has zero second derivatives but non-zero first ones.
+  const auto lin = torch::arange(8, torch::kFloat).view({1, 1, 1, 8}).expand({1, 1, 8, 8}).contiguous() + 1;
+  EXPECT_NEAR(second_order_smoothness(lin).item<float>(), 0.0f, 1e-6);
+  EXPECT_GT(edge_aware_smoothness(lin, torch::zeros({1, 3, 8, 8})).item<float>(), 0.1f);
+}
+
+TEST(Smoothness, QuadraticMapHasSecondDerivativeTwo) {
+  const auto x = torch::arange(10, torch::kDouble);
+  const auto quad = (x * x).view({1, 1, 1, 10}).expand({1, 1, 6, 10}).contiguous();
+  EXPECT_NEAR(second_order_smoothness(quad).item<double>(), 2.0, 1e-12);  // only d_xx = 2
+}
+
+TEST(Smoothness, EdgeAwareIsDampedByImageEdges) {
+  const auto disp = torch::rand({1, 1, 8, 8}) + 1;
+  const auto flat = edge_aware_smoothness(disp, torch::zeros({1, 3, 8, 8}));
+  const auto edgy = edge_aware_smoothness(disp, torch::rand({1, 3, 8, 8}) * 10);
+  EXPECT_LT(edgy.item<float>(), flat.item<float>());
+}
+
+TEST(Explainability, RegulariserValues) {
+  // Confident "explainable" logits: cross-entropy against label 1 vanishes.
+  auto logits = torch::zeros({2, 4, 5, 5});
+  logits.narrow(1, 1, 1).fill_(50);
+  logits.narrow(1, 3, 1).fill_(50);
+  EXPECT_NEAR(explainability_regulariser(logits).item<float>(), 0.0, 1e-6);
+  // Equal logits: -log(1/2) per source, summed over the two sources.
+  EXPECT_NEAR(explainability_regulariser(torch::zeros({2, 4, 5, 5})).item<float>(), 2 * std::log(2.0), 1e-6);
+}
+
+TEST(Photometric, SsimOfIdenticalImagesIsZeroAndOfDifferentOnesPositive) {
+  const auto x = torch::rand({1, 3, 10, 10});
+  EXPECT_NEAR(ssim_distance(x, x).max().item<float>(), 0.0, 1e-5);
+  EXPECT_GT(ssim_distance(x, torch::rand({1, 3, 10, 10})).mean().item<float>(), 0.1);
+  EXPECT_NEAR(photometric_error(x, x + 0.5, 0.0).mean().item<float>(), 0.5, 1e-6);
+}
+
+struct Scene {
+  Tensor target, sources, K, pose;
+  std::vector<Tensor> disp;
+};
+
+// A fronto-parallel plane at depth 10; source i is the target seen from a
+// camera shifted by t_i along x, so the true pose warps it back exactly.
+Scene plane_scene(int64_t b = 2) {
+  const int64_t h = 32, w = 64;
+  const double f = 40, Z = 10;
+  Scene s;
+  s.K = make_K(b, f, 31.5, 15.5);
+  s.target = ramp(b, h, w);
+  // I_s(u) = I_t(u - f t / Z): a ramp shifted by 1 and -1 px (t = +-0.25).
+  const double slope = 2.0 / (w - 1);
+  s.sources = torch::stack({s.target - slope * 1.0, s.target + slope * 1.0}, 1);
+  s.pose = torch::zeros({b, 2, 6}, torch::kDouble);
+  s.pose.select(1, 0).select(1, 0).fill_(0.25);
+  s.pose.select(1, 1).select(1, 0).fill_(-0.25);
+  s.disp = constant_disp(b, h, w, 1.0 / Z);
+  return s;
+}
+
+TEST(SfmLoss, PerfectWarpGivesZeroPhotometricLossAtValidPixels) {
+  auto s = plane_scene();
+  LossOptions o;
+  o.validity_mask = true;
+  o.padding = geometry::Padding::Zeros;
+  const auto t = sfm_loss(s.target, s.sources, s.K, s.disp, s.pose, {}, o);
+  EXPECT_NEAR(t.photometric.item<double>(), 0.0, 1e-9);
+  EXPECT_NEAR(t.smoothness.item<double>(), 0.0, 1e-12);  // constant disparity
+  EXPECT_EQ(t.explainability.item<double>(), 0.0);       // no mask
+  // The wrong pose is clearly worse.
+  const auto wrong = sfm_loss(s.target, s.sources, s.K, s.disp, -s.pose, {}, o);
+  EXPECT_GT(wrong.photometric.item<double>(), 0.05);
+  EXPECT_EQ(t.warped.sizes().vec(), (std::vector<int64_t>{2, 2, 3, 32, 64}));
+}
+
+TEST(SfmLoss, ReferenceLossHasOutOfImageErrorOnlyAtTheBorder) {
+  // Zero padding without the validity mask (the reference): only the one
+  // column that leaves the image contributes.
+  auto s = plane_scene(1);
+  LossOptions o;
+  o.num_scales = 1;
+  const auto t = sfm_loss(s.target, s.sources, s.K, s.disp, s.pose, {}, o);
+  EXPECT_GT(t.photometric.item<double>(), 0.0);
+  EXPECT_LT(t.photometric.item<double>(), 2.0 / 64 * 1.1);  // one column of |I| <= 1 per source
+}
+
+TEST(SfmLoss, AllOnesMaskGivesZeroRegulariserAndWeighsTheError) {
+  auto s = plane_scene(1);
+  std::vector<Tensor> logits;
+  for (int64_t k = 0; k < 4; ++k) {
+    auto l = torch::zeros({1, 4, 32 >> k, 64 >> k}, torch::kDouble);
+    l.narrow(1, 1, 1).fill_(60);
+    l.narrow(1, 3, 1).fill_(60);
+    logits.push_back(l);
+  }
+  LossOptions o;
+  const auto masked = sfm_loss(s.target, s.sources, s.K, s.disp, -s.pose, logits, o);
+  const auto plain = sfm_loss(s.target, s.sources, s.K, s.disp, -s.pose, {}, o);
+  EXPECT_NEAR(masked.explainability.item<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(masked.photometric.item<double>(), plain.photometric.item<double>(), 1e-12);
+  // A mask of 1/2 halves the photometric term and costs lambda_e * 4 scales * 2 sources * log 2.
+  std::vector<Tensor> half;
+  for (auto& l : logits) half.push_back(torch::zeros_like(l));
+  const auto h = sfm_loss(s.target, s.sources, s.K, s.disp, -s.pose, half, o);
+  EXPECT_NEAR(h.photometric.item<double>(), 0.5 * plain.photometric.item<double>(), 1e-9);
+  EXPECT_NEAR(h.explainability.item<double>(), 0.2 * 4 * 2 * std::log(2.0), 1e-9);
+  EXPECT_NEAR(h.total.item<double>(), h.photometric.item<double>() + h.explainability.item<double>() +
+                                          h.smoothness.item<double>(), 1e-12);
+}
+
+TEST(SfmLoss, SmoothnessWeightsPerScale) {
+  // Disparity x^2 at every scale: second-order smoothness 2 per scale.
+  auto s = plane_scene(1);
+  std::vector<Tensor> disp;
+  for (int64_t k = 0; k < 4; ++k) {
+    const auto x = torch::arange(64 >> k, torch::kDouble);
+    disp.push_back((x * x + 1).view({1, 1, 1, 64 >> k}).expand({1, 1, 32 >> k, 64 >> k}).contiguous());
+  }
+  LossOptions o;
+  const double ref = sfm_loss(s.target, s.sources, s.K, disp, s.pose, {}, o).smoothness.item<double>();
+  EXPECT_NEAR(ref, 0.5 * 2 * (1 + 0.5 + 0.25 + 0.125), 1e-9);
+  // Smoothness on depth (the port's /2.3 schedule): depth = x^2 + 1 when disparity = 1 / (x^2 + 1).
+  for (auto& d : disp) d = 1.0 / d;
+  o.smooth_on_depth = true;
+  const double port = sfm_loss(s.target, s.sources, s.K, disp, s.pose, {}, o).smoothness.item<double>();
+  EXPECT_NEAR(port, 0.5 * 2 * (1 + 1 / 2.3 + 1 / (2.3 * 2.3) + 1 / (2.3 * 2.3 * 2.3)), 1e-6);
+}
+
+TEST(SfmLoss, MinimumReprojectionPicksTheBestSource) {
+  auto s = plane_scene(1);
+  auto pose = s.pose.clone();
+  pose.select(1, 1).select(1, 0).fill_(0.25);  // the second source's pose is wrong
+  LossOptions o;
+  o.validity_mask = true;
+  o.num_scales = 1;
+  const double mean_loss = sfm_loss(s.target, s.sources, s.K, s.disp, pose, {}, o).photometric.item<double>();
+  o.min_reprojection = true;
+  const double min_loss = sfm_loss(s.target, s.sources, s.K, s.disp, pose, {}, o).photometric.item<double>();
+  EXPECT_GT(mean_loss, 0.02);
+  EXPECT_NEAR(min_loss, 0.0, 1e-9);
+}
+
+TEST(SfmLoss, AutomaskIgnoresPixelsTheUnwarpedSourceExplains) {
+  // Static camera, static scene: sources equal the target. A wrong pose makes
+  // the warp worse than the identity everywhere, so automasking removes it all.
+  auto s = plane_scene(1);
+  const auto same = torch::stack({s.target, s.target}, 1);
+  LossOptions o;
+  o.num_scales = 1;
+  o.validity_mask = true;
+  const double plain = sfm_loss(s.target, same, s.K, s.disp, s.pose, {}, o).photometric.item<double>();
+  o.automask = true;
+  const double masked = sfm_loss(s.target, same, s.K, s.disp, s.pose, {}, o).photometric.item<double>();
+  EXPECT_GT(plain, 0.02);
+  EXPECT_LT(masked, 1e-4);
+  o.min_reprojection = true;
+  EXPECT_LT(sfm_loss(s.target, same, s.K, s.disp, s.pose, {}, o).photometric.item<double>(), 1e-4);
+}
+
+TEST(SfmLoss, SsimAndFullResolutionVariantsAreZeroForAPerfectWarp) {
+  auto s = plane_scene(1);
+  LossOptions o;
+  o.validity_mask = true;
+  o.padding = geometry::Padding::Border;
+  o.ssim_weight = 0.85;
+  o.full_res_warp = true;
+  o.smoothness = Smoothness::EdgeAwareFirstOrder;
+  const auto t = sfm_loss(s.target, s.sources, s.K, s.disp, s.pose, {}, o);
+  // SSIM's 3x3 windows reach the one column that leaves the image, so it is
+  // not exactly zero there: compare with a wrong pose instead.
+  const auto wrong = sfm_loss(s.target, s.sources, s.K, s.disp, -s.pose, {}, o);
+  EXPECT_LT(t.photometric.item<double>(), 0.05 * wrong.photometric.item<double>());
+  EXPECT_NEAR(t.smoothness.item<double>(), 0.0, 1e-9);
+}
+
+TEST(SfmLoss, GradientsFlowToDepthAndPose) {
+  torch::manual_seed(8);
+  auto s = plane_scene(2);
+  s.target = s.target + 0.3 * torch::sin(torch::arange(32 * 64, torch::kDouble).view({1, 1, 32, 64}) * 0.37);
+  s.sources = s.sources + 0.3 * torch::sin(torch::arange(32 * 64, torch::kDouble).view({1, 1, 1, 32, 64}) * 0.41);
+  std::vector<Tensor> disp;
+  for (auto& d : s.disp) disp.push_back((d + 0.01 * torch::rand_like(d)).requires_grad_(true));
+  auto pose = (s.pose + 0.01).requires_grad_(true);
+  const auto t = sfm_loss(s.target, s.sources, s.K, disp, pose, {}, LossOptions{});
+  t.total.backward();
+  for (int k = 0; k < 4; ++k) EXPECT_GT(disp[k].grad().abs().sum().item<double>(), 0.0) << "scale " << k;
+  EXPECT_GT(pose.grad().abs().sum().item<double>(), 0.0);
+  EXPECT_TRUE(torch::isfinite(pose.grad()).all().item<bool>());
+}
+
+TEST(SfmLoss, ShapeErrors) {
+  auto s = plane_scene(1);
+  EXPECT_THROW(sfm_loss(s.target, s.sources, s.K, s.disp, s.pose.narrow(1, 0, 1), {}, LossOptions{}), c10::Error);
+  std::vector<Tensor> two(s.disp.begin(), s.disp.begin() + 2);
+  EXPECT_THROW(sfm_loss(s.target, s.sources, s.K, two, s.pose, {}, LossOptions{}), c10::Error);
+}
+
+}  // namespace
+}  // namespace sfm::losses

@@ -1,0 +1,140 @@
+#include <gtest/gtest.h>
+
+#include "models/dispnet.h"
+#include "models/posexpnet.h"
+
+namespace sfm::models {
+namespace {
+
+void expect_shape(const torch::Tensor& t, std::vector<int64_t> shape) {
+  EXPECT_EQ(t.sizes().vec(), shape);
+}
+
+TEST(DispNet, ParameterCountAtWidthOneIsThePapers) {
+  DispNet net;
+  EXPECT_EQ(count_parameters(*net), 31596900);
+  // Batch norm removes the conv biases and adds (gamma, beta) per channel.
+  DispNet bn(DispNetOptions{1.0, true});
+  EXPECT_NE(count_parameters(*bn), count_parameters(*net));
+  EXPECT_LT(count_parameters(*DispNet(DispNetOptions{0.25})), 31596900 / 10);
+}
+
+TEST(PoseExpNet, ParameterCountFollowsTheLayout) {
+  // conv1..7: 7072 + 12832 + 18496 + 73856 + 295168 + 590080 + 590080
+  // pose 1x1: 256 * 12 + 12 = 3084
+  // upcnv5..1: 590080 + 295040 + 73792 + 51232 + 25104
+  // mask4..1 (3x3, 2N = 4 channels): 4612 + 2308 + 1156 + 580
+  EXPECT_EQ(count_parameters(*PoseExpNet()), 2634572);
+  PoseExpNetOptions no_mask;
+  no_mask.explainability = false;
+  EXPECT_EQ(count_parameters(*PoseExpNet(no_mask)), 7072 + 12832 + 18496 + 73856 + 295168 + 590080 + 590080 + 3084);
+  PoseExpNetOptions five;
+  five.num_sources = 4;
+  // The first conv sees 15 channels instead of 9; the heads predict 24 and 8 channels.
+  const int64_t delta = 6 * 16 * 49 + (256 * 12 + 12) + (128 + 64 + 32 + 16) * 4 * 9 + 4 * 4;
+  EXPECT_EQ(count_parameters(*PoseExpNet(five)), 2634572 + delta);
+}
+
+TEST(DispNet, ShapesAndRangeAt128x416And256x512) {
+  torch::NoGradGuard no_grad;
+  DispNet net;
+  for (auto [h, w] : {std::pair<int64_t, int64_t>{128, 416}, {256, 512}}) {
+    const auto out = net->forward(torch::rand({1, 3, h, w}) * 2 - 1);
+    ASSERT_EQ(out.disparities.size(), 4u);
+    for (int64_t s = 0; s < 4; ++s) {
+      expect_shape(out.disparities[s], {1, 1, h >> s, w >> s});
+      EXPECT_GT(out.disparities[s].min().item<float>(), 0.01f);
+      EXPECT_LT(out.disparities[s].max().item<float>(), 10.01f);
+    }
+  }
+}
+
+TEST(DispNet, OddSizesAlignByResizeOrCrop) {
+  torch::NoGradGuard no_grad;
+  for (auto align : {Align::Resize, Align::Crop}) {
+    DispNet net(DispNetOptions{0.25, false, align});
+    const auto out = net->forward(torch::rand({2, 3, 64, 208}));
+    expect_shape(out.disparities[0], {2, 1, 64, 208});
+    expect_shape(out.disparities[3], {2, 1, 8, 26});
+  }
+}
+
+TEST(DispNet, SaturatedInputStillGivesDisparityInRange) {
+  torch::NoGradGuard no_grad;
+  DispNet net(DispNetOptions{0.25});
+  const auto out = net->forward(torch::full({1, 3, 64, 64}, 1000.0));
+  EXPECT_GE(out.disparities[0].min().item<float>(), 0.01f);
+  EXPECT_LE(out.disparities[0].max().item<float>(), 10.01f);
+}
+
+TEST(PoseExpNet, ShapesAndMasksAt128x416) {
+  torch::NoGradGuard no_grad;
+  PoseExpNetOptions o;
+  o.num_sources = 2;
+  PoseExpNet net(o);
+  const auto out = net->forward(torch::rand({3, 3, 128, 416}), torch::rand({3, 6, 128, 416}));
+  expect_shape(out.pose, {3, 2, 6});
+  ASSERT_EQ(out.exp_logits.size(), 4u);
+  for (int64_t s = 0; s < 4; ++s) {
+    expect_shape(out.exp_logits[s], {3, 4, 128 >> s, 416 >> s});
+    const auto m = explainability_mask(out.exp_logits[s]);
+    expect_shape(m, {3, 2, 128 >> s, 416 >> s});
+    // Softmax over a pair: the "unexplainable" channel is exactly 1 - E_s.
+    const auto pair = torch::softmax(out.exp_logits[s].reshape({3, 2, 2, 128 >> s, 416 >> s}), 2);
+    EXPECT_LT((pair.sum(2) - 1).abs().max().item<float>(), 1e-6);
+    EXPECT_TRUE(torch::allclose(pair.select(2, 1), m));
+  }
+  // Poses are the 1x1 conv's spatial mean times 0.01: small at initialisation.
+  EXPECT_LT(out.pose.abs().max().item<float>(), 0.1f);
+}
+
+TEST(PoseExpNet, FiveFrameAndOddSizeAndNoMask) {
+  torch::NoGradGuard no_grad;
+  PoseExpNetOptions o;
+  o.num_sources = 4;
+  o.width = 0.25;
+  PoseExpNet net(o);
+  const auto out = net->forward(torch::rand({1, 3, 64, 208}), torch::rand({1, 12, 64, 208}));
+  expect_shape(out.pose, {1, 4, 6});
+  expect_shape(out.exp_logits[0], {1, 8, 64, 208});  // aligned, though 208 is not a multiple of 32
+  expect_shape(out.exp_logits[3], {1, 8, 8, 26});
+  o.explainability = false;
+  EXPECT_TRUE(PoseExpNet(o)->forward(torch::rand({1, 3, 64, 64}), torch::rand({1, 12, 64, 64})).exp_logits.empty());
+  EXPECT_THROW(net->forward(torch::rand({1, 3, 64, 64}), torch::rand({1, 6, 64, 64})), c10::Error);
+}
+
+TEST(Models, TrainAndEvalReturnTheSameStructure) {
+  DispNet disp(DispNetOptions{0.25});
+  PoseExpNetOptions o;
+  o.width = 0.25;
+  PoseExpNet pose(o);
+  const auto x = torch::rand({1, 3, 64, 64});
+  const auto y = torch::rand({1, 6, 64, 64});
+  const auto d_train = disp->forward(x);
+  const auto p_train = pose->forward(x, y);
+  disp->eval();
+  pose->eval();
+  torch::NoGradGuard no_grad;
+  const auto d_eval = disp->forward(x);
+  const auto p_eval = pose->forward(x, y);
+  ASSERT_EQ(d_train.disparities.size(), d_eval.disparities.size());
+  ASSERT_EQ(p_train.exp_logits.size(), p_eval.exp_logits.size());
+  // Without batch norm or dropout, train and eval compute the same function.
+  EXPECT_TRUE(torch::allclose(d_train.disparities[0], d_eval.disparities[0]));
+  EXPECT_TRUE(torch::allclose(p_train.pose, p_eval.pose));
+}
+
+TEST(Models, XavierInitialisationAndZeroBiases) {
+  DispNet net;
+  const auto params = net->named_parameters();
+  const auto& w = params["cnv1.0.weight"];  // [32,3,7,7]
+  const double fan_in = 3 * 49, fan_out = 32 * 49;
+  const double bound = std::sqrt(6.0 / (fan_in + fan_out));
+  EXPECT_LE(w.abs().max().item<double>(), bound + 1e-7);
+  EXPECT_GT(w.abs().max().item<double>(), 0.9 * bound);
+  EXPECT_EQ(params["cnv1.0.bias"].abs().max().item<float>(), 0.0f);
+  EXPECT_EQ(params["disp1.bias"].abs().max().item<float>(), 0.0f);
+}
+
+}  // namespace
+}  // namespace sfm::models

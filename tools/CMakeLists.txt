@@ -1,0 +1,10 @@
+add_executable(sfmlearner_cli
+  main.cc
+  cmd_smoke.cc
+)
+set_target_properties(sfmlearner_cli PROPERTIES OUTPUT_NAME sfmlearner)
+target_link_libraries(sfmlearner_cli PRIVATE sfmlearner spdlog::spdlog)
+if(TARGET CLI11::CLI11)
+  target_link_libraries(sfmlearner_cli PRIVATE CLI11::CLI11)
+endif()
+sfm_target_defaults(sfmlearner_cli)

@@ -1,0 +1,10 @@
+// Each subcommand lives in its own file and registers itself on the app.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace sfm::tools {
+
+void add_smoke_command(CLI::App& app);
+
+}  // namespace sfm::tools
