@@ -1,23 +1,30 @@
 find_package(GTest REQUIRED)
+find_package(Eigen3 REQUIRED NO_MODULE)  # header-only; reference rotations in geometry tests
 include(GoogleTest)
 
 # Tests that read ../shared/data find it through this definition and skip
 # with a reason where it is absent.
 get_filename_component(SFM_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" ABSOLUTE)
 
+# sfm_test(name LIBS libs... SOURCES files...)
 function(sfm_test name)
-  add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE sfmlearner GTest::gtest GTest::gtest_main)
+  cmake_parse_arguments(T "" "" "LIBS;SOURCES" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} Eigen3::Eigen GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     SFM_SHARED_DIR="${SFM_SHARED_DIR}"
-    SFM_CLI="$<TARGET_FILE:sfmlearner_cli>"
-    SFM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    SFM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    $<$<TARGET_EXISTS:sfmlearner_cli>:SFM_CLI="$<TARGET_FILE:sfmlearner_cli>">)
   sfm_target_defaults(${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endfunction()
 
-sfm_test(geometry_test geometry/transforms_test.cc geometry/warp_test.cc)
-sfm_test(models_test models/models_test.cc)
-sfm_test(losses_test losses/loss_test.cc)
-sfm_test(kitti_test sfmlearner/kitti_test.cc)
-sfm_test(cli_test tools/cli_test.cc)
+# The core tests need LibTorch alone (they run on a GPU machine's CUDA build too).
+sfm_test(geometry_test LIBS sfm_geometry SOURCES geometry/transforms_test.cc geometry/warp_test.cc)
+sfm_test(models_test LIBS sfm_models SOURCES models/models_test.cc)
+sfm_test(losses_test LIBS sfm_losses SOURCES losses/loss_test.cc)
+
+if(SFM_BUILD_APP)
+  sfm_test(kitti_test LIBS sfmlearner SOURCES sfmlearner/kitti_test.cc)
+  sfm_test(cli_test LIBS sfmlearner SOURCES tools/cli_test.cc)
+endif()
