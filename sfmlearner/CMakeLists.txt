@@ -1,7 +1,13 @@
 add_library(sfmlearner
+  config.cc
+  dataset.cc
   error.cc
   kitti.cc
+  prepare.cc
+  tensorboard.cc
   text_io.cc
+  trainer.cc
+  visualize.cc
 )
 target_include_directories(sfmlearner PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

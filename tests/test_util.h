@@ -48,9 +48,9 @@ struct CommandResult {
   std::string output;  // stdout and stderr together
 };
 
-// Runs `sfmlearner ARGS` through the shell, as a user would.
-inline CommandResult run_cli(const std::string& args) {
-  const std::string cmd = std::string(SFM_CLI) + " " + args + " 2>&1";
+// Runs a shell command, capturing stdout and stderr together.
+inline CommandResult run_shell(const std::string& command) {
+  const std::string cmd = command + " 2>&1";
   CommandResult r;
   FILE* pipe = ::popen(cmd.c_str(), "r");
   if (!pipe) return r;
@@ -61,5 +61,10 @@ inline CommandResult run_cli(const std::string& args) {
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   return r;
 }
+
+#ifdef SFM_CLI
+// Runs `sfmlearner ARGS` through the shell, as a user would.
+inline CommandResult run_cli(const std::string& args) { return run_shell(std::string(SFM_CLI) + " " + args); }
+#endif
 
 }  // namespace sfm::testing

@@ -1,6 +1,8 @@
 add_executable(sfmlearner_cli
   main.cc
+  cmd_prepare.cc
   cmd_smoke.cc
+  cmd_train.cc
 )
 set_target_properties(sfmlearner_cli PROPERTIES OUTPUT_NAME sfmlearner)
 target_link_libraries(sfmlearner_cli PRIVATE sfmlearner spdlog::spdlog)

@@ -28,6 +28,8 @@ int main(int argc, char** argv) {
     if (threads > 0) torch::set_num_threads(threads);
   });
 
+  sfm::tools::add_prepare_command(app);
+  sfm::tools::add_train_command(app);
   sfm::tools::add_smoke_command(app);
 
   try {

@@ -1,0 +1,104 @@
+// The training configuration: plain structs with commented defaults, filled
+// from YAML in one place (config.cc). Modules never see this file: the
+// trainer maps it onto each module's own options.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "losses/loss.h"
+#include "models/dispnet.h"
+#include "models/posexpnet.h"
+
+namespace sfm {
+
+struct DataConfig {
+  std::string root;                // prepared folder holding train.txt / val.txt
+  int64_t seq_length = 3;          // frames per snippet, target in the middle
+  int64_t height = 128;            // training size
+  int64_t width = 416;
+  int64_t num_workers = 2;         // loader threads
+  int64_t prefetch = 4;            // batches decoded ahead of the trainer
+  bool random_scale_crop = true;   // reference augmentation: per-axis scale in [1, 1.15], crop back
+  bool flip = false;               // horizontal flip with probability 0.5 (cx mirrored)
+  bool color_jitter = false;       // brightness/contrast/saturation +-0.2, hue +-0.1
+  std::string on_bad_sample = "fail";  // fail | skip (count and report unreadable snippets)
+};
+
+struct ModelConfig {
+  double width = 1.0;              // channel multiplier; 1.0 = the paper
+  bool batch_norm = false;         // the reference code uses none
+  std::string align = "resize";    // resize (reference) | crop (PyTorch port)
+  bool explainability = true;      // predict explainability masks (lambda_e > 0 to use them)
+  std::string rotation = "euler";  // euler | quaternion
+};
+
+struct LossConfig {
+  int64_t num_scales = 4;
+  double smooth_weight = 0.5;      // lambda_s (divided by 2^s per scale)
+  double exp_weight = 0.2;         // lambda_e; 0 turns the explainability mask off
+  double ssim_weight = 0.0;        // 0.85 for the SSIM + L1 mix
+  bool min_reprojection = false;
+  bool automask = false;
+  std::string smoothness = "second_order";  // second_order | edge_aware
+  bool smooth_on_depth = false;    // PyTorch port: smoothness on depth, /2.3 per scale
+  bool full_res_warp = false;      // monodepth2: warp at full resolution
+  bool validity_mask = false;      // zero the error of out-of-image samples
+  std::string padding = "zeros";   // zeros (reference) | border
+};
+
+struct OptimConfig {
+  int64_t batch_size = 4;
+  double lr = 2e-4;
+  double beta1 = 0.9;
+  double beta2 = 0.999;
+  double weight_decay = 0.0;
+  std::string schedule = "constant";  // constant | step | cosine
+  int64_t step_size = 100000;         // schedule: step
+  double gamma = 0.5;                 // schedule: step
+};
+
+struct TrainConfig {
+  int64_t steps = 200000;
+  uint64_t seed = 0;
+  std::string device = "auto";     // auto | cpu | cuda | cuda:N
+  std::string out_dir = "runs/default";
+  std::string init_checkpoint;     // start the networks from this checkpoint (fine-tuning)
+  int64_t log_every = 50;          // loss terms to CSV/JSONL/TensorBoard
+  int64_t image_every = 1000;      // TensorBoard images (0: never)
+  int64_t val_every = 5000;        // validation loss (0: never)
+  int64_t val_batches = 0;         // 0: the whole validation list
+  int64_t checkpoint_every = 5000;
+  int64_t keep_last = 3;           // periodic checkpoints kept (best.pt is kept apart)
+  int64_t threads = 0;             // intra-op CPU threads (0: LibTorch default)
+};
+
+struct Config {
+  DataConfig data;
+  ModelConfig model;
+  LossConfig loss;
+  OptimConfig optim;
+  TrainConfig train;
+
+  // Throws sfm::Error naming `origin` and the key path of the first bad value.
+  void validate(const std::string& origin) const;
+
+  models::DispNetOptions dispnet_options() const;
+  models::PoseExpNetOptions posexpnet_options() const;
+  losses::LossOptions loss_options() const;
+  int64_t num_sources() const { return data.seq_length - 1; }
+  bool uses_explainability() const { return model.explainability && loss.exp_weight > 0; }
+};
+
+// Reads `path`, applies "a.b=value" overrides (values parsed as YAML), and
+// validates. Unknown keys, wrong types and out-of-range values are errors
+// naming the file and the key path.
+Config load_config(const std::string& path, const std::vector<std::string>& overrides = {});
+// Parses YAML text (for configs embedded in checkpoints); `origin` names it in errors.
+Config parse_config(const std::string& yaml, const std::string& origin,
+                    const std::vector<std::string>& overrides = {});
+// Every key with its resolved value, as YAML.
+std::string to_yaml(const Config& config);
+
+}  // namespace sfm

@@ -1,0 +1,351 @@
+#include "sfmlearner/prepare.h"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include <unistd.h>
+
+#include "sfmlearner/dataset.h"
+#include "sfmlearner/error.h"
+#include "sfmlearner/kitti.h"
+#include "sfmlearner/text_io.h"
+
+namespace sfm {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// One camera sequence: its frames in time order and its full-size intrinsics.
+struct Sequence {
+  std::string name;                 // output folder, e.g. 2011_09_26_drive_0013_sync_02
+  std::vector<std::string> frames;  // image paths
+  std::vector<std::string> ids;     // frame ids (file stems)
+  Eigen::Matrix3d K;
+  int full_width = 0, full_height = 0;
+};
+
+// A stable string hash (std::hash differs between standard libraries).
+uint64_t fnv1a(const std::string& s) {
+  uint64_t h = 0xcbf29ce484222325ULL;
+  for (unsigned char c : s) h = (h ^ c) * 0x100000001b3ULL;
+  return h;
+}
+
+std::vector<std::string> sorted_images(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const auto ext = e.path().extension().string();
+    if (e.is_regular_file() && (ext == ".png" || ext == ".jpg")) out.push_back(e.path().string());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+std::set<std::string> read_lines(const std::string& path) {
+  std::set<std::string> out;
+  std::istringstream in(read_text_file(path));
+  std::string line;
+  while (std::getline(in, line)) {
+    const auto toks = split_ws(line);
+    if (toks.empty()) continue;
+    std::string joined;
+    for (const auto& t : toks) joined += (joined.empty() ? "" : " ") + t;
+    out.insert(joined);
+  }
+  return out;
+}
+
+cv::Size image_size(const std::string& path) {
+  cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
+  if (img.empty()) fail(path, "cannot read image (missing or corrupt)");
+  return img.size();
+}
+
+std::vector<Sequence> kitti_raw_sequences(const PrepareOptions& o, PrepareSummary& summary) {
+  std::set<std::string> test_scenes;
+  if (!o.test_scenes.empty()) test_scenes = read_lines(o.test_scenes);
+  std::set<std::string> static_frames;
+  if (!o.static_frames.empty()) static_frames = read_lines(o.static_frames);
+
+  std::vector<Sequence> out;
+  std::vector<fs::path> dates;
+  for (const auto& e : fs::directory_iterator(o.input_dir)) {
+    if (e.is_directory() && fs::exists(e.path() / "calib_cam_to_cam.txt")) dates.push_back(e.path());
+    else if (e.is_directory() && e.path().filename().string().size() == 10) {
+      // A date folder without calibration is an error only if it holds drives.
+      for (const auto& d : fs::directory_iterator(e.path())) {
+        if (d.is_directory() && d.path().filename().string().find("_drive_") != std::string::npos) {
+          fail((e.path() / "calib_cam_to_cam.txt").string(), "calibration file missing for the drives of this date");
+        }
+      }
+    }
+  }
+  if (dates.empty()) fail(o.input_dir, "no KITTI raw date folders (YYYY_MM_DD with calib_cam_to_cam.txt)");
+  std::sort(dates.begin(), dates.end());
+  for (const auto& date : dates) {
+    const auto calib = kitti::read_drive_calib(date.string());
+    std::vector<fs::path> drives;
+    for (const auto& e : fs::directory_iterator(date))
+      if (e.is_directory() && e.path().filename().string().find("_drive_") != std::string::npos) drives.push_back(e.path());
+    std::sort(drives.begin(), drives.end());
+    for (const auto& drive : drives) {
+      const std::string drive_name = drive.filename().string();           // 2011_09_26_drive_0013_sync
+      const std::string scene = drive_name.substr(0, drive_name.rfind("_sync"));  // 2011_09_26_drive_0013
+      if (test_scenes.count(scene)) continue;
+      ++summary.drives;
+      int64_t frame_count = -1;
+      std::string counted_cam;
+      for (int cam : o.cameras) {
+        char cam_dir[16];
+        std::snprintf(cam_dir, sizeof(cam_dir), "image_%02d", cam);
+        const fs::path data = drive / cam_dir / "data";
+        if (!fs::is_directory(data)) {
+          summary.warnings.push_back(drive_name + ": no " + cam_dir + " folder, camera skipped");
+          spdlog::warn("{}", summary.warnings.back());
+          continue;
+        }
+        Sequence s;
+        s.name = drive_name + "_" + std::string(cam_dir).substr(6);
+        const auto all = sorted_images(data);
+        if (frame_count >= 0 && static_cast<int64_t>(all.size()) != frame_count) {
+          fail(data.string(), std::to_string(all.size()) + " frames, but " + counted_cam + " has " +
+                                  std::to_string(frame_count) + " (cameras must have the same frames)");
+        }
+        frame_count = static_cast<int64_t>(all.size());
+        counted_cam = cam_dir;
+        summary.frames += frame_count;
+        std::vector<bool> is_static(all.size(), false);
+        if (o.detect_static == StaticDetection::Flow) {
+          is_static = detect_static_by_flow(all, static_cast<int>(o.height), static_cast<int>(o.width), o.static_flow_px);
+        } else if (o.detect_static == StaticDetection::Oxts) {
+          const auto recs = kitti::read_oxts_folder((drive / "oxts").string());
+          if (recs.size() != all.size()) {
+            fail((drive / "oxts").string(), std::to_string(recs.size()) + " oxts records for " +
+                                                std::to_string(all.size()) + " frames");
+          }
+          for (size_t i = 0; i < recs.size(); ++i) {
+            const double v = std::hypot(recs[i].values[6], recs[i].values[7]);  // vn, ve
+            is_static[i] = v < o.static_speed_mps;
+          }
+        }
+        for (size_t i = 0; i < all.size(); ++i) {
+          const std::string id = fs::path(all[i]).stem().string();
+          if (is_static[i] || static_frames.count(date.filename().string() + " " + drive_name + " " + id)) {
+            ++summary.static_dropped;
+            continue;
+          }
+          s.frames.push_back(all[i]);
+          s.ids.push_back(id);
+        }
+        if (static_cast<int64_t>(s.frames.size()) < o.seq_length) {
+          summary.warnings.push_back(data.string() + ": only " + std::to_string(s.frames.size()) +
+                                     " usable frames, fewer than seq_length " + std::to_string(o.seq_length) +
+                                     "; drive skipped");
+          spdlog::warn("{}", summary.warnings.back());
+          continue;
+        }
+        s.K = kitti::intrinsics(calib.cam, cam);
+        const auto size = image_size(s.frames.front());
+        s.full_width = size.width;
+        s.full_height = size.height;
+        out.push_back(std::move(s));
+      }
+    }
+  }
+  return out;
+}
+
+std::vector<Sequence> kitti_odom_sequences(const PrepareOptions& o, PrepareSummary& summary) {
+  std::vector<Sequence> out;
+  for (const auto& seq : o.sequences) {
+    const fs::path dir = fs::path(o.input_dir) / "sequences" / seq;
+    if (!fs::is_directory(dir)) fail(dir.string(), "odometry sequence folder not found");
+    const auto P = kitti::read_odometry_calib((dir / "calib.txt").string());
+    const fs::path images = dir / "image_2";
+    if (!fs::is_directory(images)) fail(images.string(), "image_2 folder not found");
+    Sequence s;
+    s.name = seq;
+    s.frames = sorted_images(images);
+    for (const auto& f : s.frames) s.ids.push_back(fs::path(f).stem().string());
+    ++summary.drives;
+    summary.frames += static_cast<int64_t>(s.frames.size());
+    if (static_cast<int64_t>(s.frames.size()) < o.seq_length) {
+      summary.warnings.push_back(images.string() + ": only " + std::to_string(s.frames.size()) + " frames; skipped");
+      spdlog::warn("{}", summary.warnings.back());
+      continue;
+    }
+    s.K = P[2].leftCols<3>();
+    const auto size = image_size(s.frames.front());
+    s.full_width = size.width;
+    s.full_height = size.height;
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+// Writes one snippet (wide JPEG + _cam.txt), each through a temporary file:
+// the JPEG is renamed into place last, so its presence marks a complete snippet.
+void write_snippet(const PrepareOptions& o, const Sequence& s, size_t target) {
+  const fs::path dir = fs::path(o.output_dir) / s.name;
+  const int64_t half = o.seq_length / 2;
+  const int w = static_cast<int>(o.width), h = static_cast<int>(o.height);
+  cv::Mat wide(h, w * static_cast<int>(o.seq_length), CV_8UC3);
+  for (int64_t k = -half; k <= half; ++k) {
+    const std::string& path = s.frames[target + k];
+    cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
+    if (img.empty()) fail(path, "cannot read image (missing or corrupt)");
+    if (img.cols != s.full_width || img.rows != s.full_height) {
+      fail(path, "image is " + std::to_string(img.cols) + " x " + std::to_string(img.rows) + ", expected " +
+                     std::to_string(s.full_width) + " x " + std::to_string(s.full_height) + " like the sequence's first");
+    }
+    cv::Mat small;
+    cv::resize(img, small, cv::Size(w, h), 0, 0, cv::INTER_AREA);
+    small.copyTo(wide(cv::Rect(static_cast<int>(k + half) * w, 0, w, h)));
+  }
+  const double sx = static_cast<double>(w) / s.full_width, sy = static_cast<double>(h) / s.full_height;
+  char cam[256];
+  std::snprintf(cam, sizeof(cam), "%f,0.,%f,0.,%f,%f,0.,0.,1.\n", s.K(0, 0) * sx, s.K(0, 2) * sx, s.K(1, 1) * sy,
+                s.K(1, 2) * sy);
+  const std::string id = s.ids[target];
+  write_file_atomic((dir / (id + "_cam.txt")).string(), cam);
+  std::vector<uchar> jpg;
+  cv::imencode(".jpg", wide, jpg, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
+  write_file_atomic((dir / (id + ".jpg")).string(), std::string(jpg.begin(), jpg.end()));
+}
+
+}  // namespace
+
+std::vector<bool> detect_static_by_flow(const std::vector<std::string>& frames, int height, int width,
+                                        double threshold_px) {
+  std::vector<bool> out(frames.size(), false);
+  if (frames.size() < 2) return out;
+  auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+  auto load = [&](const std::string& p) {
+    cv::Mat img = cv::imread(p, cv::IMREAD_GRAYSCALE);
+    if (img.empty()) fail(p, "cannot read image (missing or corrupt)");
+    cv::Mat small;
+    cv::resize(img, small, cv::Size(width, height), 0, 0, cv::INTER_AREA);
+    return small;
+  };
+  std::vector<double> mean_flow(frames.size(), 0);
+  cv::Mat prev = load(frames[0]);
+  for (size_t i = 1; i < frames.size(); ++i) {
+    cv::Mat cur = load(frames[i]);
+    cv::Mat flow;
+    dis->calc(prev, cur, flow);
+    std::vector<cv::Mat> uv;
+    cv::split(flow, uv);
+    cv::Mat mag;
+    cv::magnitude(uv[0], uv[1], mag);
+    mean_flow[i] = cv::mean(mag)[0];
+    prev = cur;
+  }
+  mean_flow[0] = mean_flow[1];
+  for (size_t i = 0; i < frames.size(); ++i) out[i] = mean_flow[i] < threshold_px;
+  return out;
+}
+
+PrepareSummary prepare(const PrepareOptions& o) {
+  PrepareSummary summary;
+  if (o.seq_length < 3 || o.seq_length % 2 == 0) throw Error("--seq-length must be odd and >= 3, got " + std::to_string(o.seq_length));
+  if (o.height < 16 || o.width < 16) throw Error("--height/--width must be >= 16");
+  std::error_code ec;
+  if (!fs::is_directory(o.input_dir, ec)) fail(o.input_dir, "input folder not found");
+  std::vector<Sequence> seqs;
+  if (o.dataset == "kitti_raw_eigen") {
+    seqs = kitti_raw_sequences(o, summary);
+  } else if (o.dataset == "kitti_odom") {
+    seqs = kitti_odom_sequences(o, summary);
+  } else {
+    throw Error("--dataset: unknown dataset '" + o.dataset + "' (expected kitti_raw_eigen or kitti_odom)");
+  }
+  summary.sequences = static_cast<int64_t>(seqs.size());
+  fs::create_directories(o.output_dir, ec);
+  if (ec) fail(o.output_dir, "cannot create output folder: " + ec.message());
+
+  // Every snippet: target index t in [half, n - half).
+  struct Job {
+    size_t seq, target;
+  };
+  std::vector<Job> jobs;
+  const int64_t half = o.seq_length / 2;
+  for (size_t i = 0; i < seqs.size(); ++i) {
+    for (size_t t = static_cast<size_t>(half); t + static_cast<size_t>(half) < seqs[i].frames.size(); ++t) jobs.push_back({i, t});
+  }
+
+  std::atomic<size_t> next{0}, done{0};
+  std::atomic<int64_t> written{0}, existing{0};
+  std::mutex error_mutex;
+  std::string first_error;
+  auto worker = [&] {
+    for (;;) {
+      const size_t j = next.fetch_add(1);
+      if (j >= jobs.size()) return;
+      {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (!first_error.empty()) return;
+      }
+      const auto& job = jobs[j];
+      const auto& s = seqs[job.seq];
+      const fs::path jpg = fs::path(o.output_dir) / s.name / (s.ids[job.target] + ".jpg");
+      try {
+        if (fs::exists(jpg) && fs::exists(fs::path(o.output_dir) / s.name / (s.ids[job.target] + "_cam.txt"))) {
+          existing.fetch_add(1);
+        } else {
+          write_snippet(o, s, job.target);
+          written.fetch_add(1);
+        }
+      } catch (const std::exception& e) {
+        std::lock_guard<std::mutex> lock(error_mutex);
+        if (first_error.empty()) first_error = e.what();
+        return;
+      }
+      const size_t d = done.fetch_add(1) + 1;
+      if (o.progress && ::isatty(2) && (d % 16 == 0 || d == jobs.size())) {
+        std::fprintf(stderr, "\rprepare: %zu/%zu snippets", d, jobs.size());
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int i = 0; i < std::max(1, o.threads); ++i) pool.emplace_back(worker);
+  for (auto& t : pool) t.join();
+  if (o.progress && ::isatty(2) && !jobs.empty()) std::fprintf(stderr, "\n");
+  if (!first_error.empty()) throw Error(first_error);
+  summary.snippets_written = written;
+  summary.snippets_existing = existing;
+
+  // Seeded split, decided per snippet from its name, so it does not depend on
+  // thread count or on which drives are present.
+  std::string train, val;
+  for (const auto& job : jobs) {
+    const auto& s = seqs[job.seq];
+    const std::string line = s.name + " " + s.ids[job.target] + "\n";
+    const uint64_t h = mix_seed(o.seed, fnv1a(s.name), fnv1a(s.ids[job.target]));
+    const double u = static_cast<double>(h >> 11) / static_cast<double>(1ULL << 53);
+    if (u < o.val_fraction) {
+      val += line;
+      ++summary.val;
+    } else {
+      train += line;
+      ++summary.train;
+    }
+  }
+  write_file_atomic((fs::path(o.output_dir) / "train.txt").string(), train);
+  write_file_atomic((fs::path(o.output_dir) / "val.txt").string(), val);
+  return summary;
+}
+
+}  // namespace sfm

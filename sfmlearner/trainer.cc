@@ -1,0 +1,581 @@
+#include "sfmlearner/trainer.h"
+
+#include <ATen/core/Generator.h>
+#include <ATen/CPUGeneratorImpl.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <sstream>
+
+#include <unistd.h>
+
+#include "sfmlearner/error.h"
+#include "sfmlearner/tensorboard.h"
+#include "sfmlearner/text_io.h"
+#include "sfmlearner/visualize.h"
+
+namespace sfm {
+
+namespace fs = std::filesystem;
+
+torch::Device resolve_device(const std::string& name) {
+  if (name == "auto") return torch::cuda::is_available() ? torch::Device(torch::kCUDA) : torch::Device(torch::kCPU);
+  if (name.rfind("cuda", 0) == 0 && !torch::cuda::is_available()) {
+    throw Error("train.device: '" + name + "' requested but this LibTorch build has no usable CUDA device");
+  }
+  return torch::Device(name);
+}
+
+Trainer::Trainer(Config config, torch::Device device)
+    : config_(std::move(config)), device_(device), loss_options_(config_.loss_options()) {
+  torch::manual_seed(config_.train.seed);
+  disp_net_ = models::DispNet(config_.dispnet_options());
+  pose_net_ = models::PoseExpNet(config_.posexpnet_options());
+  disp_net_->to(device_);
+  pose_net_->to(device_);
+  optimizer_ = std::make_unique<torch::optim::Adam>(
+      parameters(), torch::optim::AdamOptions(config_.optim.lr)
+                        .betas({config_.optim.beta1, config_.optim.beta2})
+                        .weight_decay(config_.optim.weight_decay));
+  if (!config_.train.init_checkpoint.empty()) load_checkpoint(config_.train.init_checkpoint, /*weights_only=*/true);
+}
+
+std::vector<torch::Tensor> Trainer::parameters() const {
+  auto p = disp_net_->parameters();
+  auto q = pose_net_->parameters();
+  p.insert(p.end(), q.begin(), q.end());
+  return p;
+}
+
+StepResult Trainer::compute_losses(const Batch& batch) {
+  const int64_t b = batch.target.size(0), n = batch.sources.size(1);
+  const auto disp = disp_net_->forward(batch.target);
+  const auto stacked = batch.sources.reshape({b, 3 * n, batch.target.size(2), batch.target.size(3)});
+  const auto pe = pose_net_->forward(batch.target, stacked);
+  StepResult r;
+  r.terms = losses::sfm_loss(batch.target, batch.sources, batch.K, disp.disparities, pe.pose, pe.exp_logits,
+                             loss_options_);
+  r.disparity = disp.disparities[0].detach();
+  if (!pe.exp_logits.empty()) r.explainability = models::explainability_mask(pe.exp_logits[0]).detach();
+  return r;
+}
+
+void Trainer::check_finite(const losses::LossTerms& t) const {
+  const auto all = torch::stack({t.photometric, t.explainability, t.smoothness, t.total});
+  if (torch::isfinite(all).all().item<bool>()) return;
+  const char* names[] = {"photometric", "explainability", "smoothness", "total"};
+  const auto cpu = all.detach().to(torch::kCPU);
+  for (int i = 0; i < 4; ++i) {
+    const double v = cpu[i].item<double>();
+    if (!std::isfinite(v)) {
+      throw Error("step " + std::to_string(step_ + 1) + ": loss term '" + names[i] + "' is " +
+                  (std::isnan(v) ? "NaN" : "infinite") + "; stopping (the last checkpoint is kept)");
+    }
+  }
+}
+
+void Trainer::check_gradients() const {
+  std::vector<torch::Tensor> sums;
+  for (const auto& p : parameters())
+    if (p.grad().defined()) sums.push_back(p.grad().sum());
+  if (sums.empty() || torch::isfinite(torch::stack(sums).sum()).item<bool>()) return;
+  for (auto* net : {static_cast<const torch::nn::Module*>(disp_net_.get()),
+                    static_cast<const torch::nn::Module*>(pose_net_.get())}) {
+    for (const auto& kv : net->named_parameters()) {
+      if (kv.value().grad().defined() && !torch::isfinite(kv.value().grad()).all().item<bool>()) {
+        throw Error("step " + std::to_string(step_ + 1) + ": gradient of " + net->name() + "." + kv.key() +
+                    " is not finite; stopping (the last checkpoint is kept)");
+      }
+    }
+  }
+}
+
+StepResult Trainer::train_step(const Batch& batch) {
+  disp_net_->train();
+  pose_net_->train();
+  auto result = compute_losses(batch);
+  check_finite(result.terms);
+  optimizer_->zero_grad();
+  result.terms.total.backward();
+  if (gradient_hook) {
+    auto grads = std::vector<torch::Tensor>();
+    for (const auto& p : parameters()) grads.push_back(p.grad());
+    gradient_hook(grads);
+  }
+  check_gradients();
+  optimizer_->step();
+  ++step_;
+  result.step = step_;
+  result.lr = lr();
+  return result;
+}
+
+std::map<std::string, double> Trainer::evaluate(const std::vector<Batch>& batches) {
+  torch::NoGradGuard no_grad;
+  disp_net_->eval();
+  pose_net_->eval();
+  std::map<std::string, double> sums;
+  for (const auto& b : batches) {
+    const auto t = compute_losses(b.to(device_)).terms;
+    sums["total"] += t.total.item<double>();
+    sums["photometric"] += t.photometric.item<double>();
+    sums["explainability"] += t.explainability.item<double>();
+    sums["smoothness"] += t.smoothness.item<double>();
+  }
+  for (auto& kv : sums) kv.second /= std::max<size_t>(1, batches.size());
+  return sums;
+}
+
+void Trainer::set_lr(double lr) {
+  for (auto& g : optimizer_->param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
+}
+
+double Trainer::lr() const {
+  return static_cast<const torch::optim::AdamOptions&>(optimizer_->param_groups().front().options()).lr();
+}
+
+void Trainer::save_checkpoint(const std::string& path) const {
+  torch::serialize::OutputArchive root, disp, pose, optim;
+  disp_net_->save(disp);
+  pose_net_->save(pose);
+  optimizer_->save(optim);
+  root.write("disp_net", disp);
+  root.write("pose_net", pose);
+  root.write("optimizer", optim);
+  root.write("step", torch::tensor(step_));
+  root.write("config", c10::IValue(to_yaml(config_)));
+  root.write("rng_cpu", at::detail::getDefaultCPUGenerator().get_state());
+  root.write("format", c10::IValue(std::string("sfmlearner-checkpoint-1")));
+  const fs::path target(path);
+  std::error_code ec;
+  if (target.has_parent_path()) fs::create_directories(target.parent_path(), ec);
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  try {
+    root.save_to(tmp);
+  } catch (const c10::Error& e) {
+    fs::remove(tmp, ec);
+    fail(path, "cannot write checkpoint (read-only folder or disk full?): " +
+                   std::string(e.what_without_backtrace()).substr(0, 200));
+  }
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    fail(path, "cannot move checkpoint into place: " + ec.message());
+  }
+}
+
+namespace {
+
+torch::serialize::InputArchive open_checkpoint(const std::string& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) fail(path, "checkpoint not found (or not a file)");
+  torch::serialize::InputArchive root;
+  try {
+    root.load_from(path);
+  } catch (const c10::Error& e) {
+    fail(path, "not a readable sfmlearner checkpoint (truncated or corrupt?)");
+  }
+  c10::IValue format;
+  if (!root.try_read("format", format) || !format.isString()) {
+    fail(path, "not an sfmlearner checkpoint (no 'format' entry)");
+  }
+  return root;
+}
+
+}  // namespace
+
+Config checkpoint_config(const std::string& path) {
+  auto root = open_checkpoint(path);
+  c10::IValue cfg;
+  root.read("config", cfg);
+  return parse_config(cfg.toStringRef(), path + " (embedded config)");
+}
+
+void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
+  auto root = open_checkpoint(path);
+  const std::string mismatch =
+      "the networks in this checkpoint do not match the config (model.width, data.seq_length, model.batch_norm, "
+      "model.explainability)";
+  // InputArchive replaces a tensor of another shape silently: check shapes.
+  std::vector<std::vector<int64_t>> shapes;
+  for (const auto& p : parameters()) shapes.push_back(p.sizes().vec());
+  torch::serialize::InputArchive disp, pose;
+  try {
+    root.read("disp_net", disp);
+    root.read("pose_net", pose);
+    disp_net_->load(disp);
+    pose_net_->load(pose);
+  } catch (const c10::Error& e) {
+    fail(path, mismatch + ": " + std::string(e.what_without_backtrace()).substr(0, 160));
+  }
+  const auto loaded = parameters();
+  for (size_t i = 0; i < loaded.size(); ++i) {
+    if (loaded[i].sizes().vec() != shapes[i]) fail(path, mismatch);
+  }
+  disp_net_->to(device_);
+  pose_net_->to(device_);
+  if (weights_only) return;
+  torch::serialize::InputArchive optim;
+  root.read("optimizer", optim);
+  optimizer_->load(optim);
+  torch::Tensor step, rng;
+  root.read("step", step);
+  root.read("rng_cpu", rng);
+  step_ = step.item<int64_t>();
+  auto generator = at::detail::getDefaultCPUGenerator();
+  generator.set_state(rng);
+}
+
+double scheduled_lr(const OptimConfig& o, int64_t steps, int64_t step) {
+  if (o.schedule == "step") return o.lr * std::pow(o.gamma, static_cast<double>(step / o.step_size));
+  if (o.schedule == "cosine") return 0.5 * o.lr * (1 + std::cos(M_PI * static_cast<double>(step) / steps));
+  return o.lr;
+}
+
+std::string latest_checkpoint(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return "";
+  const std::regex name("ckpt_([0-9]+)\\.pt");
+  std::string best;
+  int64_t best_step = -1;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    std::smatch m;
+    const std::string f = e.path().filename().string();
+    if (std::regex_match(f, m, name) && std::stoll(m[1]) > best_step) {
+      best_step = std::stoll(m[1]);
+      best = e.path().string();
+    }
+  }
+  return best;
+}
+
+namespace {
+
+std::string format_duration(double s) {
+  if (!std::isfinite(s) || s < 0) return "--";
+  const int64_t t = static_cast<int64_t>(s);
+  char buf[32];
+  if (t >= 3600) {
+    std::snprintf(buf, sizeof(buf), "%lldh%02lldm", static_cast<long long>(t / 3600), static_cast<long long>(t % 3600 / 60));
+  } else {
+    std::snprintf(buf, sizeof(buf), "%lldm%02llds", static_cast<long long>(t / 60), static_cast<long long>(t % 60));
+  }
+  return buf;
+}
+
+// Keeps the header and the rows whose first column (the step) is <= step, so a
+// resumed run does not log the steps after its checkpoint twice.
+void truncate_log(const fs::path& path, int64_t step) {
+  std::ifstream in(path);
+  if (!in) return;
+  std::string line, kept;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (header && line.rfind("step", 0) == 0) {
+      kept += line + "\n";
+      header = false;
+      continue;
+    }
+    header = false;
+    std::smatch m;
+    static const std::regex lead("^\\{?\"?(step\"?:)?\\s*([0-9]+)");
+    if (std::regex_search(line, m, lead) && std::stoll(m[2]) <= step) kept += line + "\n";
+  }
+  write_file_atomic(path.string(), kept);
+}
+
+class ScheduleHook : public Hook {
+ public:
+  void before_step(Trainer& t, int64_t next_step) override {
+    t.set_lr(scheduled_lr(t.config().optim, t.config().train.steps, next_step - 1));
+  }
+};
+
+// Loss terms to metrics.csv / metrics.jsonl / TensorBoard, and the progress display.
+class LogHook : public Hook {
+ public:
+  LogHook(bool write_files, bool progress, TrainSummary& summary)
+      : write_files_(write_files), progress_(progress), tty_(::isatty(2)), summary_(summary) {}
+
+  void before_train(Trainer& t) override {
+    const fs::path dir = t.config().train.out_dir;
+    start_step_ = t.step();
+    start_ = last_ = std::chrono::steady_clock::now();
+    if (!write_files_) return;
+    csv_path_ = dir / "metrics.csv";
+    jsonl_path_ = dir / "metrics.jsonl";
+    if (t.step() > 0) {
+      truncate_log(csv_path_, t.step());
+      truncate_log(jsonl_path_, t.step());
+    }
+    const bool fresh = !fs::exists(csv_path_) || fs::file_size(csv_path_) == 0;
+    csv_.open(csv_path_, std::ios::app);
+    jsonl_.open(jsonl_path_, std::ios::app);
+    if (!csv_ || !jsonl_) fail(csv_path_.string(), "cannot open log for writing (read-only folder?)");
+    if (fresh) csv_ << "step,total,photometric,explainability,smoothness,lr,steps_per_s\n";
+    events_ = std::make_unique<EventWriter>(dir.string());
+  }
+
+  void after_step(Trainer& t, const StepResult& r, const Batch& batch) override {
+    const auto& c = t.config().train;
+    window_.push_back(torch::stack({r.terms.total, r.terms.photometric, r.terms.explainability, r.terms.smoothness})
+                          .detach());
+    const bool last = r.step == c.steps;
+    if (r.step % c.log_every == 0 || last) flush_window(t, r);
+    if (write_files_ && c.image_every > 0 && (r.step % c.image_every == 0 || r.step == 1)) log_images(t, r, batch);
+    if (progress_ && tty_) draw_bar(t, r.step);
+  }
+
+  void after_train(Trainer&) override {
+    if (progress_ && tty_) std::fprintf(stderr, "\n");
+    if (events_) events_->flush();
+  }
+
+ private:
+  void flush_window(Trainer& t, const StepResult& r) {
+    const auto mean = torch::stack(window_).mean(0).to(torch::kCPU, torch::kDouble);
+    const int64_t n = static_cast<int64_t>(window_.size());
+    window_.clear();
+    const auto now = std::chrono::steady_clock::now();
+    const double dt = std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+    rate_ = dt > 0 ? n / dt : 0;
+    const double total = mean[0].item<double>(), photo = mean[1].item<double>(), expl = mean[2].item<double>(),
+                 smooth = mean[3].item<double>();
+    if (!have_first_) {
+      summary_.first_photometric = photo;
+      have_first_ = true;
+    }
+    summary_.last_photometric = photo;
+    if (write_files_) {
+      char row[256];
+      std::snprintf(row, sizeof(row), "%lld,%.7g,%.7g,%.7g,%.7g,%.6g,%.4g\n", static_cast<long long>(r.step), total,
+                    photo, expl, smooth, r.lr, rate_);
+      csv_ << row << std::flush;
+      std::snprintf(row, sizeof(row),
+                    "{\"step\": %lld, \"total\": %.7g, \"photometric\": %.7g, \"explainability\": %.7g, "
+                    "\"smoothness\": %.7g, \"lr\": %.6g, \"steps_per_s\": %.4g}\n",
+                    static_cast<long long>(r.step), total, photo, expl, smooth, r.lr, rate_);
+      jsonl_ << row << std::flush;
+      events_->add_scalar("loss/total", static_cast<float>(total), r.step);
+      events_->add_scalar("loss/photometric", static_cast<float>(photo), r.step);
+      events_->add_scalar("loss/explainability", static_cast<float>(expl), r.step);
+      events_->add_scalar("loss/smoothness", static_cast<float>(smooth), r.step);
+      events_->add_scalar("lr", static_cast<float>(r.lr), r.step);
+      events_->flush();
+    }
+    if (progress_ && !tty_) {
+      const double eta = rate_ > 0 ? (t.config().train.steps - r.step) / rate_ : NAN;
+      spdlog::info("step {}/{}  loss {:.4f} (photometric {:.4f}, explainability {:.4f}, smoothness {:.4f})  "
+                   "{:.2f} steps/s  ETA {}",
+                   r.step, t.config().train.steps, total, photo, expl, smooth, rate_, format_duration(eta));
+    }
+  }
+
+  void draw_bar(Trainer& t, int64_t step) {
+    const int64_t total = t.config().train.steps;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    const double rate = elapsed > 0 ? (step - start_step_) / elapsed : 0;
+    const int width = 30;
+    const int filled = static_cast<int>(width * static_cast<double>(step) / total);
+    std::string bar(filled, '#');
+    bar.resize(width, '.');
+    std::fprintf(stderr, "\r[%s] %lld/%lld  %.2f steps/s  ETA %s  loss %.4f   ", bar.c_str(),
+                 static_cast<long long>(step), static_cast<long long>(total), rate,
+                 format_duration(rate > 0 ? (total - step) / rate : NAN).c_str(), summary_.last_photometric);
+  }
+
+  void log_images(Trainer&, const StepResult& r, const Batch& batch) {
+    events_->add_image("image/target", image_to_mat(batch.target[0]), r.step);
+    for (int64_t i = 0; i < r.terms.warped.size(1); ++i) {
+      events_->add_image("image/warped_source_" + std::to_string(i), image_to_mat(r.terms.warped[0][i]), r.step);
+    }
+    events_->add_image("image/disparity", colorize_disparity(r.disparity[0]), r.step);
+    if (r.explainability.defined()) {
+      for (int64_t i = 0; i < r.explainability.size(1); ++i) {
+        events_->add_image("image/explainability_" + std::to_string(i), mask_to_mat(r.explainability[0][i]), r.step);
+      }
+    }
+  }
+
+  bool write_files_, progress_, tty_;
+  TrainSummary& summary_;
+  fs::path csv_path_, jsonl_path_;
+  std::ofstream csv_, jsonl_;
+  std::unique_ptr<EventWriter> events_;
+  std::vector<torch::Tensor> window_;
+  std::chrono::steady_clock::time_point start_, last_;
+  int64_t start_step_ = 0;
+  double rate_ = 0;
+  bool have_first_ = false;
+};
+
+// Validation loss every val_every steps; best.pt when it improves.
+class ValidationHook : public Hook {
+ public:
+  ValidationHook(std::shared_ptr<SnippetDataset> val, bool write_files, TrainSummary& summary)
+      : val_(std::move(val)), write_files_(write_files), summary_(summary) {}
+
+  void before_train(Trainer& t) override {
+    const auto& c = t.config();
+    LoaderOptions lo;
+    lo.batch_size = std::min<int64_t>(c.optim.batch_size, static_cast<int64_t>(val_->size()));
+    lo.shuffle = false;
+    lo.num_workers = 0;
+    lo.seed = c.train.seed;
+    Loader loader(*val_, lo);
+    int64_t n = loader.batches_per_epoch();
+    if (c.train.val_batches > 0) n = std::min(n, c.train.val_batches);
+    for (int64_t i = 0; i < n; ++i) batches_.push_back(loader.next());
+    path_ = fs::path(c.train.out_dir) / "val.csv";
+    if (write_files_ && t.step() > 0) truncate_log(path_, t.step());
+    const fs::path best = fs::path(c.train.out_dir) / "best.pt";
+    best_ = INFINITY;
+    if (t.step() > 0 && fs::exists(best)) {
+      // The best value so far is the smallest in val.csv.
+      std::ifstream in(path_);
+      std::string line;
+      std::getline(in, line);
+      while (std::getline(in, line)) {
+        const auto comma = line.find(',');
+        if (comma != std::string::npos) best_ = std::min(best_, std::stod(line.substr(comma + 1)));
+      }
+    }
+  }
+
+  void after_step(Trainer& t, const StepResult& r, const Batch&) override {
+    const auto& c = t.config().train;
+    if (c.val_every <= 0 || (r.step % c.val_every != 0 && r.step != c.steps)) return;
+    const auto m = t.evaluate(batches_);
+    spdlog::info("step {}: validation loss {:.5f} (photometric {:.5f}) over {} batches", r.step, m.at("total"),
+                 m.at("photometric"), batches_.size());
+    summary_.best_val = std::min(best_, m.at("total"));
+    if (!write_files_) return;
+    const bool fresh = !fs::exists(path_);
+    std::ofstream out(path_, std::ios::app);
+    if (fresh) out << "step,total,photometric,explainability,smoothness\n";
+    char row[200];
+    std::snprintf(row, sizeof(row), "%lld,%.7g,%.7g,%.7g,%.7g\n", static_cast<long long>(r.step), m.at("total"),
+                  m.at("photometric"), m.at("explainability"), m.at("smoothness"));
+    out << row;
+    if (m.at("total") < best_) {
+      best_ = m.at("total");
+      t.save_checkpoint((fs::path(c.out_dir) / "best.pt").string());
+    }
+  }
+
+ private:
+  std::shared_ptr<SnippetDataset> val_;
+  bool write_files_;
+  TrainSummary& summary_;
+  std::vector<Batch> batches_;
+  fs::path path_;
+  double best_ = INFINITY;
+};
+
+// ckpt_<step>.pt every checkpoint_every steps and at the end; keeps the newest keep_last.
+class CheckpointHook : public Hook {
+ public:
+  void after_step(Trainer& t, const StepResult& r, const Batch&) override {
+    const auto& c = t.config().train;
+    if (r.step % c.checkpoint_every == 0 || r.step == c.steps) save(t);
+  }
+
+ private:
+  void save(Trainer& t) {
+    const auto& c = t.config().train;
+    char name[64];
+    std::snprintf(name, sizeof(name), "ckpt_%08lld.pt", static_cast<long long>(t.step()));
+    t.save_checkpoint((fs::path(c.out_dir) / name).string());
+    std::vector<fs::path> all;
+    for (const auto& e : fs::directory_iterator(c.out_dir)) {
+      if (std::regex_match(e.path().filename().string(), std::regex("ckpt_[0-9]+\\.pt"))) all.push_back(e.path());
+    }
+    std::sort(all.begin(), all.end());
+    for (size_t i = 0; i + static_cast<size_t>(c.keep_last) < all.size(); ++i) fs::remove(all[i]);
+  }
+};
+
+}  // namespace
+
+TrainSummary run_training(const Config& config, const TrainRunOptions& options, std::function<void(Trainer&)> setup) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (config.train.threads > 0) torch::set_num_threads(static_cast<int>(config.train.threads));
+  const torch::Device device = resolve_device(config.train.device);
+  const fs::path out = config.train.out_dir;
+  if (config.data.root.empty()) throw Error("data.root is empty: set it in the config or with --set data.root=DIR");
+  if (options.is_main_rank) {
+    std::error_code ec;
+    fs::create_directories(out, ec);
+    if (ec) fail(out.string(), "cannot create output folder: " + ec.message());
+    write_file_atomic((out / "config.yaml").string(), to_yaml(config));
+  }
+
+  Augmentation aug{config.data.random_scale_crop, config.data.flip, config.data.color_jitter};
+  SnippetDataset train_set(config.data.root, "train", config.data.seq_length, config.data.height, config.data.width,
+                           aug);
+  std::shared_ptr<SnippetDataset> val_set;
+  if (config.train.val_every > 0 && fs::exists(fs::path(config.data.root) / "val.txt")) {
+    val_set = std::make_shared<SnippetDataset>(config.data.root, "val", config.data.seq_length, config.data.height,
+                                               config.data.width, Augmentation{});
+  }
+
+  Trainer trainer(config, device);
+  if (options.resume || !options.resume_from.empty()) {
+    const std::string ckpt = options.resume_from.empty() ? latest_checkpoint(out.string()) : options.resume_from;
+    if (ckpt.empty()) fail(out.string(), "--resume: no checkpoint (ckpt_<step>.pt) to resume from");
+    trainer.load_checkpoint(ckpt);
+    spdlog::info("resumed from {} at step {}", ckpt, trainer.step());
+  }
+  if (setup) setup(trainer);
+
+  LoaderOptions lo;
+  lo.batch_size = config.optim.batch_size;
+  lo.seed = config.train.seed;
+  lo.num_workers = config.data.num_workers;
+  lo.prefetch = config.data.prefetch;
+  lo.rank = options.rank;
+  lo.world_size = options.world_size;
+  lo.skip_bad_samples = config.data.on_bad_sample == "skip";
+  Loader loader(train_set, lo);
+  loader.seek(trainer.step());
+
+  TrainSummary summary;
+  summary.start_step = trainer.step();
+  std::vector<std::unique_ptr<Hook>> hooks;
+  hooks.push_back(std::make_unique<ScheduleHook>());
+  hooks.push_back(std::make_unique<LogHook>(options.is_main_rank, options.progress && options.is_main_rank, summary));
+  if (val_set) hooks.push_back(std::make_unique<ValidationHook>(val_set, options.is_main_rank, summary));
+  if (options.is_main_rank) hooks.push_back(std::make_unique<CheckpointHook>());
+
+  if (options.is_main_rank) {
+    spdlog::info("training {} steps from step {} on {}: {} train snippets, {} validation, batch {} x {} rank(s)",
+                 config.train.steps, trainer.step(), device.str(), train_set.size(), val_set ? val_set->size() : 0,
+                 config.optim.batch_size, options.world_size);
+  }
+  for (auto& h : hooks) h->before_train(trainer);
+  while (trainer.step() < config.train.steps) {
+    for (auto& h : hooks) h->before_step(trainer, trainer.step() + 1);
+    const Batch batch = loader.next().to(device);
+    const StepResult r = trainer.train_step(batch);
+    for (auto& h : hooks) h->after_step(trainer, r, batch);
+  }
+  for (auto& h : hooks) h->after_train(trainer);
+  summary.end_step = trainer.step();
+  summary.skipped_samples = loader.skipped();
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (summary.skipped_samples > 0) {
+    spdlog::warn("skipped {} unreadable snippets (data.on_bad_sample: skip)", summary.skipped_samples);
+  }
+  return summary;
+}
+
+}  // namespace sfm

@@ -1,0 +1,86 @@
+#include "sfmlearner/config.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "sfmlearner/error.h"
+#include "tests/test_util.h"
+
+namespace sfm {
+namespace {
+
+std::string configs() { return std::string(SFM_SOURCE_DIR) + "/configs/"; }
+
+std::string error_of(const std::string& yaml, const std::vector<std::string>& overrides = {}) {
+  try {
+    parse_config(yaml, "test.yaml", overrides);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Config, PublishedDepthSettingHasThePapersValues) {
+  const auto c = load_config(configs() + "kitti_depth.yaml");
+  EXPECT_EQ(c.data.seq_length, 3);
+  EXPECT_EQ(c.data.height, 128);
+  EXPECT_EQ(c.data.width, 416);
+  EXPECT_DOUBLE_EQ(c.loss.smooth_weight, 0.5);
+  EXPECT_DOUBLE_EQ(c.loss.exp_weight, 0.2);
+  EXPECT_DOUBLE_EQ(c.optim.lr, 2e-4);
+  EXPECT_DOUBLE_EQ(c.optim.beta1, 0.9);
+  EXPECT_DOUBLE_EQ(c.optim.beta2, 0.999);
+  EXPECT_EQ(c.optim.batch_size, 4);
+  EXPECT_EQ(c.model.width, 1.0);
+  EXPECT_TRUE(c.uses_explainability());
+  EXPECT_EQ(load_config(configs() + "kitti_pose.yaml").data.seq_length, 5);
+  EXPECT_EQ(load_config(configs() + "cityscapes_kitti_finetune.yaml").train.init_checkpoint, "runs/cityscapes/best.pt");
+}
+
+TEST(Config, EveryShippedConfigLoads) {
+  for (const auto& e : std::filesystem::directory_iterator(configs())) {
+    if (e.path().extension() == ".yaml") {
+      EXPECT_NO_THROW(load_config(e.path().string())) << e.path();
+    }
+  }
+}
+
+TEST(Config, UnknownKeysWrongTypesAndRangesNameTheKeyPath) {
+  EXPECT_EQ(error_of("loss:\n  smoth_weight: 0.1\n"), "test.yaml: key 'loss.smoth_weight': unknown key");
+  EXPECT_NE(error_of("optimizer:\n  lr: 1\n").find("key 'optimizer': unknown section"), std::string::npos);
+  EXPECT_EQ(error_of("optim:\n  lr: fast\n"), "test.yaml: key 'optim.lr': expected a number, got 'fast'");
+  EXPECT_EQ(error_of("data:\n  flip: maybe\n"), "test.yaml: key 'data.flip': expected true or false, got 'maybe'");
+  EXPECT_EQ(error_of("data:\n  height: 12.5\n"), "test.yaml: key 'data.height': expected an integer, got '12.5'");
+  EXPECT_NE(error_of("data:\n  seq_length: 4\n").find("key 'data.seq_length': expected an odd number >= 3, got 4"),
+            std::string::npos);
+  EXPECT_NE(error_of("data:\n  width: 100\n").find("key 'data.width'"), std::string::npos);
+  EXPECT_NE(error_of("optim:\n  schedule: warp\n").find("optim.schedule"), std::string::npos);
+  EXPECT_NE(error_of("train:\n  device: tpu\n").find("train.device"), std::string::npos);
+  EXPECT_NE(error_of("train:\n  seed: -1\n").find("train.seed"), std::string::npos);
+  EXPECT_NE(error_of("data: [1, 2]\n").find("key 'data': expected a mapping"), std::string::npos);
+  EXPECT_NE(error_of("data:\n  root: [a]\n").find("key 'data.root': expected a string"), std::string::npos);
+  EXPECT_NE(error_of("data:\n  root: a\n  : b\n  x: [\n").find("test.yaml:"), std::string::npos);
+}
+
+TEST(Config, OverridesApplyAndAreCheckedLikeTheFile) {
+  const auto c = parse_config("optim:\n  lr: 0.001\n", "t.yaml", {"optim.lr=1e-4", "data.flip=true", "train.out_dir=x"});
+  EXPECT_DOUBLE_EQ(c.optim.lr, 1e-4);
+  EXPECT_TRUE(c.data.flip);
+  EXPECT_EQ(c.train.out_dir, "x");
+  EXPECT_EQ(error_of("", {"optim.lrr=1"}), "test.yaml: key 'optim.lrr': unknown key");
+  EXPECT_NE(error_of("", {"lr"}).find("--set expects key.path=value"), std::string::npos);
+  EXPECT_NE(error_of("", {"optim.lr=abc"}).find("expected a number, got 'abc'"), std::string::npos);
+}
+
+TEST(Config, ResolvedYamlRoundTrips) {
+  auto c = load_config(configs() + "kitti_depth.yaml", {"optim.lr=3.3e-5", "loss.ssim_weight=0.85"});
+  const auto yaml = to_yaml(c);
+  const auto back = parse_config(yaml, "resolved.yaml");
+  EXPECT_EQ(to_yaml(back), yaml);
+  EXPECT_DOUBLE_EQ(back.optim.lr, 3.3e-5);
+  EXPECT_NE(yaml.find("lr: 3.3e-05"), std::string::npos) << yaml;
+}
+
+}  // namespace
+}  // namespace sfm
