@@ -3,10 +3,12 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
+#include <opencv2/videoio.hpp>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <atomic>
+#include <deque>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -22,6 +24,9 @@
 #include "sfmlearner/kitti.h"
 #include "sfmlearner/text_io.h"
 
+#include <nlohmann/json.hpp>
+#include <map>
+
 namespace sfm {
 
 namespace fs = std::filesystem;
@@ -35,6 +40,8 @@ struct Sequence {
   std::vector<std::string> ids;     // frame ids (file stems)
   Eigen::Matrix3d K;
   int full_width = 0, full_height = 0;
+  int stride = 1;          // snippet frames t + k * stride (Cityscapes: every second frame)
+  int resize_height = 0;   // resize to this height, then keep the top `height` rows (0: no crop)
 };
 
 // A stable string hash (std::hash differs between standard libraries).
@@ -198,32 +205,271 @@ std::vector<Sequence> kitti_odom_sequences(const PrepareOptions& o, PrepareSumma
 
 // Writes one snippet (wide JPEG + _cam.txt), each through a temporary file:
 // the JPEG is renamed into place last, so its presence marks a complete snippet.
-void write_snippet(const PrepareOptions& o, const Sequence& s, size_t target) {
-  const fs::path dir = fs::path(o.output_dir) / s.name;
-  const int64_t half = o.seq_length / 2;
+// frames: already at the output size; K: intrinsics at that size.
+void write_snippet_files(const PrepareOptions& o, const fs::path& dir, const std::string& id,
+                         const std::vector<cv::Mat>& frames, const Eigen::Matrix3d& K) {
   const int w = static_cast<int>(o.width), h = static_cast<int>(o.height);
-  cv::Mat wide(h, w * static_cast<int>(o.seq_length), CV_8UC3);
+  cv::Mat wide(h, w * static_cast<int>(frames.size()), CV_8UC3);
+  for (size_t k = 0; k < frames.size(); ++k) frames[k].copyTo(wide(cv::Rect(static_cast<int>(k) * w, 0, w, h)));
+  char cam[256];
+  std::snprintf(cam, sizeof(cam), "%f,0.,%f,0.,%f,%f,0.,0.,1.\n", K(0, 0), K(0, 2), K(1, 1), K(1, 2));
+  write_file_atomic((dir / (id + "_cam.txt")).string(), cam);
+  std::vector<uchar> jpg;
+  cv::imencode(".jpg", wide, jpg, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
+  write_file_atomic((dir / (id + ".jpg")).string(), std::string(jpg.begin(), jpg.end()));
+}
+
+// Resizes a full frame to the output size (with the optional bottom crop).
+cv::Mat to_output_size(const PrepareOptions& o, const cv::Mat& img, int resize_height) {
+  const int w = static_cast<int>(o.width), h = static_cast<int>(o.height);
+  cv::Mat small;
+  cv::resize(img, small, cv::Size(w, resize_height > 0 ? resize_height : h), 0, 0, cv::INTER_AREA);
+  return resize_height > 0 ? small(cv::Rect(0, 0, w, h)).clone() : small;
+}
+
+// Intrinsics after to_output_size: scaled; the bottom crop keeps cx, cy.
+Eigen::Matrix3d output_intrinsics(const PrepareOptions& o, const Eigen::Matrix3d& K, int full_w, int full_h,
+                                  int resize_height) {
+  const double sx = static_cast<double>(o.width) / full_w;
+  const double sy = static_cast<double>(resize_height > 0 ? resize_height : o.height) / full_h;
+  Eigen::Matrix3d out = K;
+  out(0, 0) *= sx;
+  out(0, 2) *= sx;
+  out(1, 1) *= sy;
+  out(1, 2) *= sy;
+  return out;
+}
+
+void write_snippet(const PrepareOptions& o, const Sequence& s, size_t target) {
+  const int64_t half = o.seq_length / 2;
+  std::vector<cv::Mat> frames;
   for (int64_t k = -half; k <= half; ++k) {
-    const std::string& path = s.frames[target + k];
+    const std::string& path = s.frames[target + k * s.stride];
     cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
     if (img.empty()) fail(path, "cannot read image (missing or corrupt)");
     if (img.cols != s.full_width || img.rows != s.full_height) {
       fail(path, "image is " + std::to_string(img.cols) + " x " + std::to_string(img.rows) + ", expected " +
                      std::to_string(s.full_width) + " x " + std::to_string(s.full_height) + " like the sequence's first");
     }
-    cv::Mat small;
-    cv::resize(img, small, cv::Size(w, h), 0, 0, cv::INTER_AREA);
-    small.copyTo(wide(cv::Rect(static_cast<int>(k + half) * w, 0, w, h)));
+    frames.push_back(to_output_size(o, img, s.resize_height));
   }
-  const double sx = static_cast<double>(w) / s.full_width, sy = static_cast<double>(h) / s.full_height;
-  char cam[256];
-  std::snprintf(cam, sizeof(cam), "%f,0.,%f,0.,%f,%f,0.,0.,1.\n", s.K(0, 0) * sx, s.K(0, 2) * sx, s.K(1, 1) * sy,
-                s.K(1, 2) * sy);
-  const std::string id = s.ids[target];
-  write_file_atomic((dir / (id + "_cam.txt")).string(), cam);
-  std::vector<uchar> jpg;
-  cv::imencode(".jpg", wide, jpg, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
-  write_file_atomic((dir / (id + ".jpg")).string(), std::string(jpg.begin(), jpg.end()));
+  write_snippet_files(o, fs::path(o.output_dir) / s.name, s.ids[target], frames,
+                      output_intrinsics(o, s.K, s.full_width, s.full_height, s.resize_height));
+}
+
+// Cityscapes: leftImg8bit_sequence/<split>/<city>/<city>_<seq>_<frame>_leftImg8bit.png
+// with intrinsics from camera/<split>/<city>/<city>_<seq>_*_camera.json.
+std::vector<Sequence> cityscapes_sequences(const PrepareOptions& o, PrepareSummary& summary) {
+  std::vector<Sequence> out;
+  const fs::path images = fs::path(o.input_dir) / "leftImg8bit_sequence";
+  if (!fs::is_directory(images)) fail(images.string(), "Cityscapes leftImg8bit_sequence folder not found");
+  for (const auto& split : o.splits) {
+    const fs::path split_dir = images / split;
+    if (!fs::is_directory(split_dir)) fail(split_dir.string(), "split folder not found");
+    std::vector<fs::path> cities;
+    for (const auto& e : fs::directory_iterator(split_dir))
+      if (e.is_directory()) cities.push_back(e.path());
+    std::sort(cities.begin(), cities.end());
+    for (const auto& city : cities) {
+      std::map<std::string, std::vector<std::string>> by_seq;  // city_seq -> frame paths
+      for (const auto& f : sorted_images(city)) {
+        const std::string name = fs::path(f).filename().string();
+        // <city>_<seq>_<frame>_leftImg8bit.png
+        const auto a = name.find('_'), b = name.find('_', a + 1), c = name.find('_', b + 1);
+        if (a == std::string::npos || b == std::string::npos || c == std::string::npos) {
+          fail(f, "expected a Cityscapes name <city>_<seq>_<frame>_leftImg8bit.png");
+        }
+        by_seq[name.substr(0, b)].push_back(f);
+      }
+      for (auto& [seq_name, frames] : by_seq) {
+        Sequence s;
+        s.name = seq_name;
+        s.stride = 2;
+        s.resize_height = static_cast<int>(std::lround(o.height * 4.0 / 3.0));  // 171 for 128: bottom quarter cropped
+        std::vector<int> numbers;
+        for (const auto& f : frames) {
+          const std::string n = fs::path(f).filename().string();
+          const auto b = n.find('_', n.find('_') + 1);
+          numbers.push_back(std::stoi(n.substr(b + 1, 6)));
+        }
+        // Consecutive frame numbers only: a gap would make the stride wrong.
+        for (size_t i = 0; i < frames.size(); ++i) {
+          if (i > 0 && numbers[i] != numbers[i - 1] + 1) {
+            summary.warnings.push_back(frames[i] + ": frame numbers not consecutive; sequence cut here");
+            break;
+          }
+          s.frames.push_back(frames[i]);
+          char id[16];
+          std::snprintf(id, sizeof(id), "%06d", numbers[i]);
+          s.ids.push_back(id);
+        }
+        const fs::path cam_dir = fs::path(o.input_dir) / "camera" / split / city.filename();
+        std::string cam_file;
+        if (fs::is_directory(cam_dir)) {
+          for (const auto& e : fs::directory_iterator(cam_dir)) {
+            const auto n = e.path().filename().string();
+            if (n.rfind(seq_name + "_", 0) == 0 && n.size() > 12 && n.substr(n.size() - 12) == "_camera.json") {
+              cam_file = e.path().string();
+              break;
+            }
+          }
+        }
+        if (cam_file.empty()) fail((cam_dir / (seq_name + "_*_camera.json")).string(), "camera intrinsics file not found");
+        try {
+          const auto j = nlohmann::json::parse(read_text_file(cam_file));
+          const auto& in = j.at("intrinsic");
+          s.K << in.at("fx").get<double>(), 0, in.at("u0").get<double>(), 0, in.at("fy").get<double>(),
+              in.at("v0").get<double>(), 0, 0, 1;
+        } catch (const nlohmann::json::exception& e) {
+          fail(cam_file, std::string("expected {\"intrinsic\": {\"fx\", \"fy\", \"u0\", \"v0\"}}: ") + e.what());
+        }
+        ++summary.drives;
+        summary.frames += static_cast<int64_t>(s.frames.size());
+        if (static_cast<int64_t>(s.frames.size()) < (o.seq_length - 1) * s.stride + 1) continue;
+        const auto size = image_size(s.frames.front());
+        s.full_width = size.width;
+        s.full_height = size.height;
+        out.push_back(std::move(s));
+      }
+    }
+  }
+  return out;
+}
+
+
+// Seeded split, decided per snippet from its name, so it does not depend on
+// thread count or on which drives are present.
+void write_split_lists(const PrepareOptions& o, const std::vector<std::pair<std::string, std::string>>& snippets,
+                       PrepareSummary& summary) {
+  std::string train, val;
+  for (const auto& [folder, id] : snippets) {
+    const std::string line = folder + " " + id + "\n";
+    const uint64_t h = mix_seed(o.seed, fnv1a(folder), fnv1a(id));
+    const double u = static_cast<double>(h >> 11) / static_cast<double>(1ULL << 53);
+    if (u < o.val_fraction) {
+      val += line;
+      ++summary.val;
+    } else {
+      train += line;
+      ++summary.train;
+    }
+  }
+  write_file_atomic((fs::path(o.output_dir) / "train.txt").string(), train);
+  write_file_atomic((fs::path(o.output_dir) / "val.txt").string(), val);
+}
+
+double mean_flow(cv::DISOpticalFlow& dis, const cv::Mat& a, const cv::Mat& b) {
+  cv::Mat ga, gb, flow;
+  cv::cvtColor(a, ga, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(b, gb, cv::COLOR_BGR2GRAY);
+  dis.calc(ga, gb, flow);
+  std::vector<cv::Mat> uv;
+  cv::split(flow, uv);
+  cv::Mat mag;
+  cv::magnitude(uv[0], uv[1], mag);
+  return cv::mean(mag)[0];
+}
+
+// A user's video file or image folder, streamed: frames are decoded in order,
+// subsampled, resized, optionally checked for motion against the last kept
+// frame, and every window of seq_length kept frames becomes a snippet.
+PrepareSummary prepare_video(const PrepareOptions& o) {
+  PrepareSummary summary;
+  const fs::path input(o.input_dir);
+  const bool folder = fs::is_directory(input);
+  std::vector<std::string> files;
+  cv::VideoCapture cap;
+  if (folder) {
+    files = sorted_images(input);
+    if (files.empty()) fail(input.string(), "no .png or .jpg images in this folder");
+  } else {
+    if (!fs::is_regular_file(input)) fail(input.string(), "video file or image folder not found");
+    if (!cap.open(input.string())) fail(input.string(), "cannot open as a video (unknown format or corrupt)");
+  }
+  const std::string name = input.stem().string().empty() ? "video" : input.stem().string();
+  const fs::path dir = fs::path(o.output_dir) / name;
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+
+  size_t next_file = 0;
+  int64_t frame_number = -1;
+  auto read_frame = [&](cv::Mat& img) {
+    ++frame_number;
+    if (folder) {
+      if (next_file >= files.size()) return false;
+      img = cv::imread(files[next_file], cv::IMREAD_COLOR);
+      if (img.empty()) fail(files[next_file], "cannot read image (missing or corrupt)");
+      ++next_file;
+      return true;
+    }
+    return cap.read(img) && !img.empty();
+  };
+
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  bool have_K = false;
+  int full_w = 0, full_h = 0;
+  auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+  std::deque<std::pair<std::string, cv::Mat>> window;
+  std::vector<std::pair<std::string, std::string>> snippets;
+  cv::Mat img, last_kept;
+  const int64_t half = o.seq_length / 2;
+  while (read_frame(img)) {
+    if (frame_number % std::max<int64_t>(1, o.video.every) != 0) continue;
+    if (!have_K) {
+      full_w = img.cols;
+      full_h = img.rows;
+      const auto& v = o.video;
+      if (!v.cam_file.empty()) {
+        const auto Kt = read_cam_file(v.cam_file);
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c) K(r, c) = Kt[r][c].item<double>();
+      } else if (v.fx > 0) {
+        K << v.fx, 0, v.cx >= 0 ? v.cx : (full_w - 1) / 2.0, 0, v.fy > 0 ? v.fy : v.fx,
+            v.cy >= 0 ? v.cy : (full_h - 1) / 2.0, 0, 0, 1;
+      } else if (v.hfov_deg > 0) {
+        const double f = full_w / 2.0 / std::tan(v.hfov_deg * M_PI / 360.0);
+        K << f, 0, (full_w - 1) / 2.0, 0, f, (full_h - 1) / 2.0, 0, 0, 1;
+      } else {
+        throw Error("--dataset video needs intrinsics: --fx (with --fy, --cx, --cy), --cam-file or --hfov");
+      }
+      have_K = true;
+    }
+    if (img.cols != full_w || img.rows != full_h) {
+      fail(folder ? files[next_file - 1] : input.string(), "frame " + std::to_string(frame_number) +
+                                                               " has another size than the first");
+    }
+    ++summary.frames;
+    cv::Mat small = to_output_size(o, img, 0);
+    if (o.detect_static == StaticDetection::Flow && !last_kept.empty() &&
+        mean_flow(*dis, last_kept, small) < o.static_flow_px) {
+      ++summary.static_dropped;
+      continue;
+    }
+    last_kept = small;
+    char id[24];
+    std::snprintf(id, sizeof(id), "%06lld", static_cast<long long>(frame_number));
+    window.emplace_back(id, small);
+    if (static_cast<int64_t>(window.size()) < o.seq_length) continue;
+    const std::string target = window[static_cast<size_t>(half)].first;
+    if (fs::exists(dir / (target + ".jpg")) && fs::exists(dir / (target + "_cam.txt"))) {
+      ++summary.snippets_existing;
+    } else {
+      std::vector<cv::Mat> frames;
+      for (const auto& w : window) frames.push_back(w.second);
+      write_snippet_files(o, dir, target, frames, output_intrinsics(o, K, full_w, full_h, 0));
+      ++summary.snippets_written;
+    }
+    snippets.emplace_back(name, target);
+    window.pop_front();
+    if (o.progress && ::isatty(2)) std::fprintf(stderr, "\rprepare: %zu snippets", snippets.size());
+  }
+  if (o.progress && ::isatty(2)) std::fprintf(stderr, "\n");
+  if (summary.frames < o.seq_length) {
+    fail(input.string(), "only " + std::to_string(summary.frames) + " frames (after --every), fewer than --seq-length");
+  }
+  summary.drives = summary.sequences = 1;
+  write_split_lists(o, snippets, summary);
+  return summary;
 }
 
 }  // namespace
@@ -263,14 +509,18 @@ PrepareSummary prepare(const PrepareOptions& o) {
   if (o.seq_length < 3 || o.seq_length % 2 == 0) throw Error("--seq-length must be odd and >= 3, got " + std::to_string(o.seq_length));
   if (o.height < 16 || o.width < 16) throw Error("--height/--width must be >= 16");
   std::error_code ec;
-  if (!fs::is_directory(o.input_dir, ec)) fail(o.input_dir, "input folder not found");
+  if (o.dataset != "video" && !fs::is_directory(o.input_dir, ec)) fail(o.input_dir, "input folder not found");
   std::vector<Sequence> seqs;
   if (o.dataset == "kitti_raw_eigen") {
     seqs = kitti_raw_sequences(o, summary);
   } else if (o.dataset == "kitti_odom") {
     seqs = kitti_odom_sequences(o, summary);
+  } else if (o.dataset == "cityscapes") {
+    seqs = cityscapes_sequences(o, summary);
+  } else if (o.dataset == "video") {
+    return prepare_video(o);
   } else {
-    throw Error("--dataset: unknown dataset '" + o.dataset + "' (expected kitti_raw_eigen or kitti_odom)");
+    throw Error("--dataset: unknown dataset '" + o.dataset + "' (expected kitti_raw_eigen, kitti_odom, cityscapes or video)");
   }
   summary.sequences = static_cast<int64_t>(seqs.size());
   fs::create_directories(o.output_dir, ec);
@@ -283,7 +533,8 @@ PrepareSummary prepare(const PrepareOptions& o) {
   std::vector<Job> jobs;
   const int64_t half = o.seq_length / 2;
   for (size_t i = 0; i < seqs.size(); ++i) {
-    for (size_t t = static_cast<size_t>(half); t + static_cast<size_t>(half) < seqs[i].frames.size(); ++t) jobs.push_back({i, t});
+    const size_t reach = static_cast<size_t>(half * seqs[i].stride);
+    for (size_t t = reach; t + reach < seqs[i].frames.size(); ++t) jobs.push_back({i, t});
   }
 
   std::atomic<size_t> next{0}, done{0};
@@ -327,24 +578,9 @@ PrepareSummary prepare(const PrepareOptions& o) {
   summary.snippets_written = written;
   summary.snippets_existing = existing;
 
-  // Seeded split, decided per snippet from its name, so it does not depend on
-  // thread count or on which drives are present.
-  std::string train, val;
-  for (const auto& job : jobs) {
-    const auto& s = seqs[job.seq];
-    const std::string line = s.name + " " + s.ids[job.target] + "\n";
-    const uint64_t h = mix_seed(o.seed, fnv1a(s.name), fnv1a(s.ids[job.target]));
-    const double u = static_cast<double>(h >> 11) / static_cast<double>(1ULL << 53);
-    if (u < o.val_fraction) {
-      val += line;
-      ++summary.val;
-    } else {
-      train += line;
-      ++summary.train;
-    }
-  }
-  write_file_atomic((fs::path(o.output_dir) / "train.txt").string(), train);
-  write_file_atomic((fs::path(o.output_dir) / "val.txt").string(), val);
+  std::vector<std::pair<std::string, std::string>> snippets;
+  for (const auto& job : jobs) snippets.emplace_back(seqs[job.seq].name, seqs[job.seq].ids[job.target]);
+  write_split_lists(o, snippets, summary);
   return summary;
 }
 

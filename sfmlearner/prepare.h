@@ -11,8 +11,17 @@ namespace sfm {
 
 enum class StaticDetection { None, Flow, Oxts };
 
+// --dataset video: intrinsics at the video's own resolution, one of
+// (fx [, fy, cx, cy]), a cam file, or a horizontal field of view.
+struct VideoIntrinsics {
+  double fx = 0, fy = 0, cx = -1, cy = -1;  // fy = fx and the image centre by default
+  std::string cam_file;                      // "fx,0,cx,0,fy,cy,0,0,1" at the video's resolution
+  double hfov_deg = 0;                       // fx = (W / 2) / tan(hfov / 2)
+  int64_t every = 1;                         // keep every N-th frame
+};
+
 struct PrepareOptions {
-  std::string dataset = "kitti_raw_eigen";  // kitti_raw_eigen | kitti_odom
+  std::string dataset = "kitti_raw_eigen";  // kitti_raw_eigen | kitti_odom | cityscapes | video
   std::string input_dir;
   std::string output_dir;
   int64_t seq_length = 3;
@@ -25,6 +34,8 @@ struct PrepareOptions {
   double static_speed_mps = 0.5;   // oxts speed below this: static (10 Hz)
   std::vector<int> cameras{2, 3};  // kitti_raw: image_02 and image_03
   std::vector<std::string> sequences{"00", "01", "02", "03", "04", "05", "06", "07", "08"};  // kitti_odom
+  std::vector<std::string> splits{"train"};  // cityscapes
+  VideoIntrinsics video;                      // video
   double val_fraction = 0.1;
   uint64_t seed = 0;
   int threads = 2;

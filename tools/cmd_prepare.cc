@@ -9,11 +9,15 @@ namespace sfm::tools {
 void add_prepare_command(CLI::App& app) {
   auto o = std::make_shared<PrepareOptions>();
   auto detect = std::make_shared<std::string>("none");
-  auto* cmd = app.add_subcommand("prepare", "Prepare training snippets from KITTI raw or KITTI odometry");
-  cmd->add_option("--dataset", o->dataset, "kitti_raw_eigen (KITTI raw, Eigen split) or kitti_odom")
+  auto* cmd = app.add_subcommand(
+      "prepare", "Prepare training snippets from KITTI raw, KITTI odometry, Cityscapes or your own video");
+  cmd->add_option("--dataset", o->dataset,
+                  "kitti_raw_eigen (KITTI raw, Eigen split), kitti_odom, cityscapes, or video (a video file or image folder)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"kitti_raw_eigen", "kitti_odom"}));
-  cmd->add_option("--input", o->input_dir, "Dataset root (KITTI raw: the folder of date folders; odometry: the folder holding sequences/)")
+      ->check(CLI::IsMember({"kitti_raw_eigen", "kitti_odom", "cityscapes", "video"}));
+  cmd->add_option("--input", o->input_dir,
+                  "KITTI raw: the folder of date folders; odometry: the folder holding sequences/; Cityscapes: the "
+                  "folder holding leftImg8bit_sequence/ and camera/; video: a video file or a folder of images")
       ->required();
   cmd->add_option("--output", o->output_dir, "Output folder for snippets, train.txt and val.txt")->required();
   cmd->add_option("--seq-length", o->seq_length, "Frames per snippet (3 or 5), target in the middle")
@@ -33,6 +37,16 @@ void add_prepare_command(CLI::App& app) {
       ->delimiter(',')
       ->capture_default_str();
   cmd->add_option("--sequences", o->sequences, "kitti_odom: sequences to use")->delimiter(',')->capture_default_str();
+  cmd->add_option("--splits", o->splits, "cityscapes: splits to use")->delimiter(',')->capture_default_str();
+  cmd->add_option("--fx", o->video.fx, "video: focal length in pixels at the video's resolution");
+  cmd->add_option("--fy", o->video.fy, "video: vertical focal length (default: --fx)");
+  cmd->add_option("--cx", o->video.cx, "video: principal point x (default: image centre)");
+  cmd->add_option("--cy", o->video.cy, "video: principal point y (default: image centre)");
+  cmd->add_option("--cam-file", o->video.cam_file, "video: intrinsics 'fx,0,cx,0,fy,cy,0,0,1' at the video's resolution");
+  cmd->add_option("--hfov", o->video.hfov_deg, "video: horizontal field of view in degrees (when the focal length is unknown)");
+  cmd->add_option("--every", o->video.every, "video: keep every N-th frame (frame-rate subsampling)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--val-fraction", o->val_fraction, "Fraction of snippets for validation")->capture_default_str()->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--seed", o->seed, "Seed of the train/val split")->capture_default_str();
   cmd->add_option("--threads", o->threads, "Worker threads")->capture_default_str()->check(CLI::Range(1, 256));

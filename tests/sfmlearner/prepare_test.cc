@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include <fstream>
 
@@ -194,6 +196,130 @@ TEST(PrepareKittiOdom, SequencesUseP2OfCalib) {
   EXPECT_EQ(cv::imread((out.path() / "04/000002.jpg").string()).cols, 416 * 5);
   o.sequences = {"05"};
   EXPECT_NE(error_of(o).find("sequences/05: odometry sequence folder not found"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace sfm
+
+namespace sfm {
+namespace {
+
+namespace fs = std::filesystem;
+using sfm::testing::TempDir;
+
+// Frames of a camera sliding sideways over a blurred-noise panorama; with
+// `still` frames at the end repeating the last one.
+std::vector<cv::Mat> sliding_frames(int n, int still, int w, int h) {
+  cv::Mat noise(h, w + n * 10, CV_8UC3);
+  cv::randu(noise, cv::Scalar::all(0), cv::Scalar::all(255));
+  cv::Mat pano;
+  cv::GaussianBlur(noise, pano, cv::Size(0, 0), 2.5);
+  std::vector<cv::Mat> out;
+  for (int i = 0; i < n + still; ++i) out.push_back(pano(cv::Rect(std::min(i, n - 1) * 10, 0, w, h)).clone());
+  return out;
+}
+
+TEST(PrepareCityscapes, EverySecondFrameResizedTo171AndCroppedTo128) {
+  TempDir root, out;
+  const auto img_dir = root.path() / "leftImg8bit_sequence/train/aachen";
+  const auto cam_dir = root.path() / "camera/train/aachen";
+  fs::create_directories(img_dir);
+  fs::create_directories(cam_dir);
+  const auto frames = sliding_frames(7, 0, 512, 256);  // a quarter of 2048 x 1024
+  for (int i = 0; i < 7; ++i) {
+    char name[64];
+    std::snprintf(name, sizeof(name), "aachen_000000_%06d_leftImg8bit.png", 13 + i);
+    cv::imwrite((img_dir / name).string(), frames[i]);
+  }
+  std::ofstream(cam_dir / "aachen_000000_000019_camera.json")
+      << R"({"extrinsic": {"baseline": 0.2}, "intrinsic": {"fx": 562.5, "fy": 563.0, "u0": 255.0, "v0": 128.5}})";
+  PrepareOptions o;
+  o.dataset = "cityscapes";
+  o.input_dir = root.path().string();
+  o.output_dir = out.path().string();
+  o.progress = false;
+  const auto s = prepare(o);
+  EXPECT_EQ(s.snippets_written, 3);  // targets 15, 16, 17 with sources at +-2
+  const auto K = read_cam_file((out.path() / "aachen_000000/000016_cam.txt").string());
+  EXPECT_NEAR(K[0][0].item<double>(), 562.5 * 416 / 512, 1e-4);
+  EXPECT_NEAR(K[0][2].item<double>(), 255.0 * 416 / 512, 1e-4);
+  EXPECT_NEAR(K[1][1].item<double>(), 563.0 * 171 / 256, 1e-4);
+  EXPECT_NEAR(K[1][2].item<double>(), 128.5 * 171 / 256, 1e-4);  // the bottom crop keeps cy
+  const cv::Mat wide = cv::imread((out.path() / "aachen_000000/000016.jpg").string());
+  EXPECT_EQ(wide.size(), cv::Size(1248, 128));
+  // The first frame of snippet 16 is frame 14 (every second frame): compare with it directly.
+  cv::Mat expect;
+  cv::resize(frames[1], expect, cv::Size(416, 171), 0, 0, cv::INTER_AREA);
+  cv::Mat diff;
+  cv::absdiff(wide(cv::Rect(0, 0, 416, 128)), expect(cv::Rect(0, 0, 416, 128)), diff);
+  EXPECT_LT(cv::mean(diff)[0], 3.0);  // JPEG only
+
+  fs::remove(cam_dir / "aachen_000000_000019_camera.json");
+  try {
+    prepare(o);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("camera intrinsics file not found"), std::string::npos) << e.what();
+  }
+}
+
+TEST(PrepareVideo, VideoFileWithFieldOfViewSubsamplingAndStaticFrames) {
+  TempDir dir;
+  const auto video = (dir / "drive.avi").string();
+  {
+    cv::VideoWriter w(video, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10, cv::Size(320, 160));
+    ASSERT_TRUE(w.isOpened());
+    for (const auto& f : sliding_frames(12, 6, 320, 160)) w.write(f);
+  }
+  // Through the command line, as a user would.
+  const auto r = sfm::testing::run_cli("prepare --dataset video --input " + video + " --output " +
+                                       (dir / "out").string() + " --hfov 90 --every 2 --detect-static flow " +
+                                       "--height 64 --width 128 --val-fraction 0");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  // 18 frames, every second kept: 0, 2, ..., 16. Frames 12..17 repeat frame 11, so
+  // 14 and 16 do not move against the last kept frame (12): 7 frames, 5 snippets.
+  EXPECT_NE(r.output.find("static frames dropped 2"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("snippets: 5 written"), std::string::npos) << r.output;
+  const auto K = read_cam_file((dir / "out/drive/000002_cam.txt").string());
+  EXPECT_NEAR(K[0][0].item<double>(), 160.0 * 128 / 320, 1e-4);  // fx = (W/2) / tan(45 deg) = 160 at 320 px
+  EXPECT_NEAR(K[0][2].item<double>(), 159.5 * 128 / 320, 1e-4);
+  EXPECT_TRUE(fs::exists(dir / "out/drive/000008.jpg"));
+  EXPECT_FALSE(fs::exists(dir / "out/drive/000001.jpg"));  // odd frames are skipped
+  SnippetDataset ds((dir / "out").string(), "train", 3, 64, 128, Augmentation{});
+  EXPECT_EQ(ds.size(), 5u);
+
+  const auto none = sfm::testing::run_cli("prepare --dataset video --input " + video + " --output " +
+                                          (dir / "out2").string());
+  EXPECT_EQ(none.exit_code, 1);
+  EXPECT_NE(none.output.find("needs intrinsics"), std::string::npos) << none.output;
+  std::ofstream(dir / "junk.mp4") << "not a video";
+  const auto junk = sfm::testing::run_cli("prepare --dataset video --hfov 60 --input " + (dir / "junk.mp4").string() +
+                                          " --output " + (dir / "out3").string());
+  EXPECT_EQ(junk.exit_code, 1);
+  EXPECT_NE(junk.output.find("junk.mp4"), std::string::npos) << junk.output;
+}
+
+TEST(PrepareVideo, ImageFolderWithExplicitIntrinsics) {
+  TempDir dir;
+  fs::create_directories(dir / "frames");
+  const auto frames = sliding_frames(5, 0, 200, 100);
+  for (int i = 0; i < 5; ++i) cv::imwrite((dir / ("frames/f" + std::to_string(i) + ".png")).string(), frames[i]);
+  PrepareOptions o;
+  o.dataset = "video";
+  o.input_dir = (dir / "frames").string();
+  o.output_dir = (dir / "out").string();
+  o.height = 32;
+  o.width = 64;
+  o.seq_length = 5;
+  o.progress = false;
+  o.video.fx = 150;
+  o.video.cx = 99;
+  o.video.cy = 49;
+  const auto s = prepare(o);
+  EXPECT_EQ(s.snippets_written, 1);
+  const auto K = read_cam_file((dir / "out/frames/000002_cam.txt").string());
+  EXPECT_NEAR(K[1][1].item<double>(), 150.0 * 32 / 100, 1e-4);  // fy defaults to fx
+  EXPECT_NEAR(K[0][2].item<double>(), 99.0 * 64 / 200, 1e-4);
 }
 
 }  // namespace
