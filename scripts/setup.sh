@@ -17,6 +17,7 @@ PACKAGES=(
   libyaml-cpp-dev         # configs
   libspdlog-dev libfmt-dev
   libcli11-dev            # the command line: subcommands and --help without hand-written parsing
+  nlohmann-json3-dev      # Cityscapes camera JSON, results.json
   libgtest-dev            # the test suite
   libmatio-dev            # Make3D .mat files
   python3-torch python3-numpy  # cross-check tests only (TorchScript parity); never used at run time
