@@ -4,6 +4,7 @@ add_library(sfmlearner
   error.cc
   kitti.cc
   prepare.cc
+  synth.cc
   tensorboard.cc
   text_io.cc
   trainer.cc

@@ -2,6 +2,7 @@ add_executable(sfmlearner_cli
   main.cc
   cmd_prepare.cc
   cmd_smoke.cc
+  cmd_synth.cc
   cmd_train.cc
 )
 set_target_properties(sfmlearner_cli PROPERTIES OUTPUT_NAME sfmlearner)

@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
 
   sfm::tools::add_prepare_command(app);
   sfm::tools::add_train_command(app);
+  sfm::tools::add_synth_command(app);
   sfm::tools::add_smoke_command(app);
 
   try {
