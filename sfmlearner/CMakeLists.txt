@@ -2,7 +2,11 @@ add_library(sfmlearner
   config.cc
   dataset.cc
   error.cc
+  eval.cc
+  eval_tools.cc
   kitti.cc
+  npy.cc
+  predictor.cc
   prepare.cc
   synth.cc
   tensorboard.cc

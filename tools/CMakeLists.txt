@@ -1,5 +1,6 @@
 add_executable(sfmlearner_cli
   main.cc
+  cmd_eval.cc
   cmd_prepare.cc
   cmd_smoke.cc
   cmd_synth.cc

@@ -9,5 +9,7 @@ void add_smoke_command(CLI::App& app);
 void add_prepare_command(CLI::App& app);
 void add_train_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
+void add_eval_depth_command(CLI::App& app);
+void add_eval_pose_command(CLI::App& app);
 
 }  // namespace sfm::tools

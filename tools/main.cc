@@ -31,6 +31,8 @@ int main(int argc, char** argv) {
   sfm::tools::add_prepare_command(app);
   sfm::tools::add_train_command(app);
   sfm::tools::add_synth_command(app);
+  sfm::tools::add_eval_depth_command(app);
+  sfm::tools::add_eval_pose_command(app);
   sfm::tools::add_smoke_command(app);
 
   try {

@@ -1,0 +1,322 @@
+#include "sfmlearner/eval_tools.h"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <deque>
+#include <fstream>
+#include <sstream>
+
+#include <unistd.h>
+
+#include "sfmlearner/error.h"
+#include "sfmlearner/kitti.h"
+#include "sfmlearner/npy.h"
+#include "sfmlearner/predictor.h"
+#include "sfmlearner/text_io.h"
+
+namespace sfm::eval {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+void add(DepthMetrics& sum, const DepthMetrics& m) {
+  sum.abs_rel += m.abs_rel, sum.sq_rel += m.sq_rel, sum.rmse += m.rmse, sum.rmse_log += m.rmse_log;
+  sum.a1 += m.a1, sum.a2 += m.a2, sum.a3 += m.a3, sum.pixels += m.pixels;
+}
+
+void divide(DepthMetrics& m, double n) {
+  m.abs_rel /= n, m.sq_rel /= n, m.rmse /= n, m.rmse_log /= n, m.a1 /= n, m.a2 /= n, m.a3 /= n;
+}
+
+void progress(const char* what, size_t i, size_t n) {
+  if (::isatty(2)) std::fprintf(stderr, "\r%s: %zu/%zu", what, i, n);
+  if (::isatty(2) && i == n) std::fprintf(stderr, "\n");
+}
+
+}  // namespace
+
+EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
+  if (o.checkpoint.empty() == o.predictions.empty()) {
+    throw Error("eval-depth: give exactly one of --checkpoint/--model or --predictions");
+  }
+  EvalDepthResult r;
+  // All lines (for --predictions indexing), then the present ones.
+  int64_t missing = 0;
+  const auto items = read_test_files(o.kitti_dir, o.test_files, o.skip_missing, &missing);
+  r.missing = missing;
+  std::vector<std::string> all_lines;
+  {
+    std::istringstream in(read_text_file(o.test_files));
+    std::string line;
+    while (std::getline(in, line))
+      if (!split_ws(line).empty()) all_lines.push_back(split_ws(line)[0]);
+  }
+
+  NpyArray given;
+  if (!o.predictions.empty()) {
+    given = read_npy(o.predictions);
+    if (given.shape.size() != 3 || given.shape[0] != static_cast<int64_t>(all_lines.size())) {
+      fail(o.predictions, "expected [N,H,W] depths with N = " + std::to_string(all_lines.size()) +
+                              " (one per line of " + o.test_files + ")");
+    }
+  }
+  std::unique_ptr<DepthPredictor> model;
+  if (!o.checkpoint.empty()) model = std::make_unique<DepthPredictor>(o.checkpoint);
+
+  // Optional baseline: the mean ground-truth depth map of a training list.
+  cv::Mat mean_map;
+  if (!o.train_files.empty()) {
+    int64_t train_missing = 0;
+    const auto train = read_test_files(o.kitti_dir, o.train_files, true, &train_missing);
+    cv::Mat sum, count;
+    for (size_t i = 0; i < train.size(); ++i) {
+      cv::Mat gt = ground_truth(train[i], o.protocol.gt);
+      if (sum.empty()) {
+        sum = cv::Mat::zeros(gt.size(), CV_64F);
+        count = cv::Mat::zeros(gt.size(), CV_64F);
+      }
+      if (gt.size() != sum.size()) cv::resize(gt, gt, sum.size(), 0, 0, cv::INTER_NEAREST);
+      cv::Mat valid = (gt > o.protocol.min_depth) & (gt < o.protocol.max_depth);
+      cv::Mat g64;
+      gt.convertTo(g64, CV_64F);
+      cv::add(sum, g64, sum, valid);
+      cv::add(count, 1.0, count, valid);
+      progress("baseline: train ground truth", i + 1, train.size());
+    }
+    const double global = cv::sum(sum)[0] / std::max(1.0, cv::sum(count)[0]);
+    mean_map = cv::Mat(sum.size(), CV_32F);
+    for (int y = 0; y < sum.rows; ++y)
+      for (int x = 0; x < sum.cols; ++x) {
+        const double c = count.at<double>(y, x);
+        mean_map.at<float>(y, x) = static_cast<float>(c > 0 ? sum.at<double>(y, x) / c : global);
+      }
+    r.has_baseline = true;
+  }
+
+  std::vector<float> pred_store;
+  int64_t ph = 0, pw = 0;
+  std::string per_image = "image,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3,scale,pixels\n";
+  DepthMetrics sum, base_sum;
+  int64_t n = 0;
+  for (size_t i = 0; i < items.size(); ++i) {
+    const auto& t = items[i];
+    const cv::Mat gt = ground_truth(t, o.protocol.gt);
+    cv::Mat pred_small;
+    if (model) {
+      const cv::Mat img = cv::imread(t.image, cv::IMREAD_COLOR);
+      if (img.empty()) fail(t.image, "cannot read image (missing or corrupt)");
+      auto depth = (1.0 / model->disparity(img))[0][0].contiguous();
+      ph = depth.size(0), pw = depth.size(1);
+      pred_small = cv::Mat(static_cast<int>(ph), static_cast<int>(pw), CV_32F, depth.data_ptr<float>()).clone();
+      pred_store.insert(pred_store.end(), depth.data_ptr<float>(), depth.data_ptr<float>() + ph * pw);
+    } else {
+      const size_t idx = static_cast<size_t>(std::find(all_lines.begin(), all_lines.end(), t.line) - all_lines.begin());
+      const int h = static_cast<int>(given.shape[1]), w = static_cast<int>(given.shape[2]);
+      pred_small = cv::Mat(h, w, CV_32F, given.data.data() + idx * static_cast<size_t>(h * w)).clone();
+    }
+    cv::Mat pred;
+    cv::resize(pred_small, pred, gt.size(), 0, 0, cv::INTER_LINEAR);
+    DepthMetrics m;
+    if (!depth_metrics(gt, pred, o.protocol, m)) {
+      spdlog::warn("{}: no valid ground-truth pixel in the crop; skipped", t.line);
+      continue;
+    }
+    add(sum, m);
+    ++n;
+    char row[512];
+    std::snprintf(row, sizeof(row), "%s,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%lld\n", t.line.c_str(), m.abs_rel,
+                  m.sq_rel, m.rmse, m.rmse_log, m.a1, m.a2, m.a3, m.scale, static_cast<long long>(m.pixels));
+    per_image += row;
+    if (!mean_map.empty()) {
+      cv::Mat b;
+      cv::resize(mean_map, b, gt.size(), 0, 0, cv::INTER_LINEAR);
+      DepthMetrics bm;
+      if (depth_metrics(gt, b, o.protocol, bm)) add(base_sum, bm);
+    }
+    progress("eval-depth", i + 1, items.size());
+  }
+  if (n == 0) fail(o.test_files, "no test image had valid ground truth");
+  divide(sum, static_cast<double>(n));
+  r.mean = sum;
+  r.images = n;
+  if (r.has_baseline) {
+    divide(base_sum, static_cast<double>(n));
+    r.baseline = base_sum;
+  }
+  char cap[64];
+  std::snprintf(cap, sizeof(cap), " (cap %g m)", o.protocol.max_depth);
+  r.table_markdown = metrics_header_markdown() + metrics_row_markdown(o.name + cap, r.mean);
+  if (r.has_baseline) r.table_markdown += metrics_row_markdown(std::string("train set mean") + cap, r.baseline);
+  if (!o.out_dir.empty()) {
+    fs::create_directories(o.out_dir);
+    const fs::path out(o.out_dir);
+    if (model && !pred_store.empty()) {
+      write_npy((out / "predictions.npy").string(), {static_cast<int64_t>(items.size()), ph, pw}, pred_store.data());
+    }
+    write_file_atomic((out / "per_image.csv").string(), per_image);
+    write_file_atomic((out / "summary.md").string(), r.table_markdown);
+    std::string tex = metrics_row_latex(o.name + cap, r.mean);
+    if (r.has_baseline) tex += metrics_row_latex(std::string("train set mean") + cap, r.baseline);
+    write_file_atomic((out / "summary.tex").string(), tex);
+  }
+  return r;
+}
+
+namespace {
+
+std::vector<std::string> sequence_images(const fs::path& dir) {
+  std::vector<std::string> out;
+  if (!fs::is_directory(dir)) fail(dir.string(), "image folder not found");
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const auto ext = e.path().extension().string();
+    if (ext == ".png" || ext == ".jpg") out.push_back(e.path().string());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
+  const bool gt_only = o.checkpoint.empty() && o.predictions.empty() && !o.write_gt_snippets.empty();
+  if (!gt_only && o.checkpoint.empty() == o.predictions.empty()) {
+    throw Error("eval-pose: give exactly one of --checkpoint/--model or --predictions (or only --write-gt-snippets)");
+  }
+  if (o.seq_length < 2) throw Error("eval-pose: --seq-length must be >= 2");
+  EvalPoseResult r;
+  const fs::path root(o.odometry_dir);
+  const auto gt_poses = kitti::read_poses((root / "poses" / (o.sequence + ".txt")).string());
+  std::vector<double> times;
+  if (fs::exists(root / "sequences" / o.sequence / "times.txt")) {
+    for (const auto& row : read_number_rows((root / "sequences" / o.sequence / "times.txt").string(), 1))
+      times.push_back(row[0]);
+  }
+  const auto gt = snippets(gt_poses, o.seq_length);
+  auto times_of = [&](size_t i) {
+    std::vector<double> t;
+    for (int k = 0; k < o.seq_length; ++k) t.push_back(i + k < times.size() ? times[i + k] : static_cast<double>(i + k));
+    return t;
+  };
+  if (!o.write_gt_snippets.empty()) {
+    fs::create_directories(o.write_gt_snippets);
+    for (size_t i = 0; i < gt.size(); ++i) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "%06zu.txt", i);
+      write_file_atomic((fs::path(o.write_gt_snippets) / name).string(), tum_lines(gt[i], times_of(i)));
+    }
+  }
+  if (gt_only) {
+    r.snippets = static_cast<int64_t>(gt.size());
+    return r;
+  }
+
+  std::vector<std::vector<Eigen::Matrix4d>> pred(gt.size());
+  if (!o.checkpoint.empty()) {
+    PoseEstimator net(o.checkpoint);
+    if (net.seq_length() != o.seq_length) {
+      throw Error(o.checkpoint + ": the model takes " + std::to_string(net.seq_length()) +
+                  "-frame snippets, but --seq-length is " + std::to_string(o.seq_length));
+    }
+    const auto images = sequence_images(root / "sequences" / o.sequence / "image_2");
+    if (images.size() != gt_poses.size()) {
+      fail((root / "sequences" / o.sequence / "image_2").string(),
+           std::to_string(images.size()) + " images for " + std::to_string(gt_poses.size()) + " poses");
+    }
+    std::deque<cv::Mat> window;
+    for (size_t i = 0; i < images.size(); ++i) {
+      cv::Mat img = cv::imread(images[i], cv::IMREAD_COLOR);
+      if (img.empty()) fail(images[i], "cannot read image (missing or corrupt)");
+      window.push_back(img);
+      if (static_cast<int>(window.size()) < o.seq_length) continue;
+      const size_t first = i + 1 - o.seq_length;
+      const auto src_from_tgt = net.predict(std::vector<cv::Mat>(window.begin(), window.end()));
+      std::vector<Eigen::Matrix4d> s;
+      for (const auto& T : src_from_tgt) s.push_back(src_from_tgt[0] * T.inverse());  // first_from_k
+      pred[first] = s;
+      window.pop_front();
+      progress("eval-pose", first + 1, gt.size());
+    }
+  } else {
+    for (size_t i = 0; i < gt.size(); ++i) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "%06zu.txt", i);
+      const fs::path f = fs::path(o.predictions) / name;
+      if (!fs::exists(f)) fail(f.string(), "prediction snippet missing (expected one TUM file per snippet)");
+      pred[i] = read_tum(f.string());
+      if (static_cast<int>(pred[i].size()) != o.seq_length) {
+        fail(f.string(), "expected " + std::to_string(o.seq_length) + " poses, got " + std::to_string(pred[i].size()));
+      }
+    }
+  }
+
+  const auto mean_pos = mean_snippet_positions(gt);
+  std::vector<double> ate, base;
+  for (size_t i = 0; i < gt.size(); ++i) {
+    std::vector<Eigen::Vector3d> g, p;
+    for (int k = 0; k < o.seq_length; ++k) {
+      g.push_back(gt[i][k].topRightCorner<3, 1>());
+      p.push_back(pred[i][k].topRightCorner<3, 1>());
+    }
+    ate.push_back(snippet_ate(g, p));
+    base.push_back(snippet_ate(g, mean_pos));
+  }
+  r.ate = ate_stats(ate);
+  r.mean_odometry = ate_stats(base);
+  r.snippets = static_cast<int64_t>(gt.size());
+
+  // The full trajectory, chaining each frame-to-frame motion from the snippet
+  // that holds the pair nearest its target.
+  std::vector<Eigen::Matrix4d> traj{Eigen::Matrix4d::Identity()};
+  const int mid = o.seq_length / 2;
+  for (size_t i = 0; i + 1 < gt_poses.size(); ++i) {
+    const size_t j = std::min(gt.size() - 1, static_cast<size_t>(std::max<int64_t>(0, static_cast<int64_t>(i) - mid)));
+    const size_t a = i - j;
+    traj.push_back(traj.back() * pred[j][a].inverse() * pred[j][a + 1]);
+  }
+  if (gt_poses.size() > 2) {
+    r.odometry = odometry_errors(gt_poses, traj);
+    r.has_odometry = true;
+  }
+  char b[512];
+  std::snprintf(b, sizeof(b),
+                "| method | ATE seq %s (%d-frame) | snippets |\n|---|---|---|\n| ours | %.4f +- %.4f | %lld |\n"
+                "| mean odometry | %.4f +- %.4f | %lld |\n",
+                o.sequence.c_str(), o.seq_length, r.ate.mean, r.ate.std, static_cast<long long>(r.ate.count),
+                r.mean_odometry.mean, r.mean_odometry.std, static_cast<long long>(r.mean_odometry.count));
+  r.table_markdown = b;
+  if (r.has_odometry) {
+    std::snprintf(b, sizeof(b),
+                  "\nFull trajectory (chained, scale-aligned): t_err %.2f %%, r_err %.2f deg/100 m over %lld "
+                  "segments; ATE after 7-DoF alignment %.3f m\n",
+                  r.odometry.t_err_percent, r.odometry.r_err_deg_per_100m, static_cast<long long>(r.odometry.segments),
+                  r.odometry.ate_rmse);
+    r.table_markdown += b;
+  }
+  if (!o.out_dir.empty()) {
+    const fs::path out(o.out_dir);
+    fs::create_directories(out / "pred_snippets");
+    std::string csv = "snippet,ate,mean_odometry_ate\n", kitti_traj, tum_traj;
+    for (size_t i = 0; i < gt.size(); ++i) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "%06zu.txt", i);
+      if (!o.checkpoint.empty()) write_file_atomic((out / "pred_snippets" / name).string(), tum_lines(pred[i], times_of(i)));
+      std::snprintf(b, sizeof(b), "%zu,%.6f,%.6f\n", i, ate[i], base[i]);
+      csv += b;
+    }
+    for (const auto& T : traj) kitti_traj += kitti::format_pose_line(T);
+    std::vector<double> all_times;
+    for (size_t i = 0; i < traj.size(); ++i) all_times.push_back(i < times.size() ? times[i] : static_cast<double>(i));
+    write_file_atomic((out / "per_snippet.csv").string(), csv);
+    write_file_atomic((out / "trajectory_kitti.txt").string(), kitti_traj);
+    write_file_atomic((out / "trajectory_tum.txt").string(), tum_lines(traj, all_times));
+    write_file_atomic((out / "summary.md").string(), r.table_markdown);
+  }
+  return r;
+}
+
+}  // namespace sfm::eval

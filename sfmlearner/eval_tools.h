@@ -1,0 +1,56 @@
+// The eval-depth and eval-pose runs behind the command line (and the demo).
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "sfmlearner/eval.h"
+
+namespace sfm::eval {
+
+struct EvalDepthOptions {
+  std::string kitti_dir;
+  std::string test_files;
+  std::string checkpoint;        // a training checkpoint (or exported depth.pt)
+  std::string predictions;       // or an [N,H,W] .npy of depths, one per test line
+  std::string train_files;       // optional: a list for the "train set mean" baseline
+  std::string out_dir;           // predictions.npy, per_image.csv, summary.md, summary.tex
+  std::string name = "ours";
+  bool skip_missing = false;
+  DepthEvalOptions protocol;
+};
+
+struct EvalDepthResult {
+  DepthMetrics mean;
+  DepthMetrics baseline;  // train set mean (when train_files is given)
+  bool has_baseline = false;
+  int64_t images = 0;
+  int64_t missing = 0;
+  std::string table_markdown;
+};
+
+EvalDepthResult run_eval_depth(const EvalDepthOptions& options);
+
+struct EvalPoseOptions {
+  std::string odometry_dir;      // holds sequences/NN and poses/NN.txt
+  std::string sequence = "09";
+  std::string checkpoint;        // a training checkpoint (or exported pose.pt)
+  std::string predictions;       // or a folder of TUM snippet files (%06d.txt by first frame)
+  std::string out_dir;
+  std::string write_gt_snippets; // write the ground-truth snippets (TUM) here
+  int seq_length = 5;
+};
+
+struct EvalPoseResult {
+  AteStats ate;
+  AteStats mean_odometry;
+  OdometryErrors odometry;  // the chained full trajectory (when predicted here)
+  bool has_odometry = false;
+  int64_t snippets = 0;
+  std::string table_markdown;
+};
+
+EvalPoseResult run_eval_pose(const EvalPoseOptions& options);
+
+}  // namespace sfm::eval

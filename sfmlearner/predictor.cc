@@ -1,0 +1,125 @@
+#include "sfmlearner/predictor.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include "geometry/transforms.h"
+#include "sfmlearner/config.h"
+#include "sfmlearner/error.h"
+#include "sfmlearner/trainer.h"
+
+namespace sfm {
+
+namespace F = torch::nn::functional;
+
+torch::Tensor preprocess(const cv::Mat& bgr, int64_t height, int64_t width) {
+  if (bgr.empty() || bgr.type() != CV_8UC3) throw Error("expected an 8-bit 3-channel image");
+  cv::Mat small, rgb;
+  if (bgr.rows == height && bgr.cols == width) {
+    small = bgr;
+  } else {
+    cv::resize(bgr, small, cv::Size(static_cast<int>(width), static_cast<int>(height)), 0, 0, cv::INTER_AREA);
+  }
+  cv::cvtColor(small, rgb, cv::COLOR_BGR2RGB);
+  auto t = torch::from_blob(rgb.data, {height, width, 3}, torch::kUInt8).permute({2, 0, 1}).to(torch::kFloat);
+  return (t / 255.0 * 2 - 1).unsqueeze(0).contiguous();
+}
+
+Eigen::Matrix4d pose_vector_to_matrix(const float* v) {
+  auto p = torch::tensor({v[0], v[1], v[2], v[3], v[4], v[5]}, torch::kDouble).view({1, 6});
+  const auto T = geometry::pose_vec_to_mat(p);
+  Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) m(r, c) = T[0][r][c].item<double>();
+  return m;
+}
+
+struct DepthPredictor::Impl {
+  models::DispNet net{nullptr};
+  torch::Device device{torch::kCPU};
+  int64_t height = 0, width = 0;
+};
+
+DepthPredictor::DepthPredictor(const std::string& path, torch::Device device) : impl_(std::make_unique<Impl>()) {
+  const Config cfg = checkpoint_config(path);
+  Trainer t(cfg, device);
+  t.load_checkpoint(path, /*weights_only=*/true);
+  impl_->net = t.disp_net();
+  impl_->net->eval();
+  impl_->device = device;
+  impl_->height = cfg.data.height;
+  impl_->width = cfg.data.width;
+}
+DepthPredictor::~DepthPredictor() = default;
+DepthPredictor::DepthPredictor(DepthPredictor&&) noexcept = default;
+int64_t DepthPredictor::height() const { return impl_->height; }
+int64_t DepthPredictor::width() const { return impl_->width; }
+
+torch::Tensor DepthPredictor::disparity(const cv::Mat& bgr) {
+  torch::InferenceMode guard;
+  const auto x = preprocess(bgr, impl_->height, impl_->width).to(impl_->device);
+  return impl_->net->forward(x).disparities[0].to(torch::kCPU);
+}
+
+cv::Mat DepthPredictor::predict(const cv::Mat& bgr) {
+  torch::InferenceMode guard;
+  auto depth = (1.0 / disparity(bgr)).contiguous();
+  cv::Mat small(static_cast<int>(impl_->height), static_cast<int>(impl_->width), CV_32F, depth.data_ptr<float>());
+  cv::Mat out;
+  cv::resize(small, out, bgr.size(), 0, 0, cv::INTER_LINEAR);
+  return out;
+}
+
+struct PoseEstimator::Impl {
+  models::PoseExpNet net{nullptr};
+  torch::Device device{torch::kCPU};
+  int64_t height = 0, width = 0, seq_length = 0;
+  torch::Tensor masks;
+};
+
+PoseEstimator::PoseEstimator(const std::string& path, torch::Device device) : impl_(std::make_unique<Impl>()) {
+  const Config cfg = checkpoint_config(path);
+  Trainer t(cfg, device);
+  t.load_checkpoint(path, /*weights_only=*/true);
+  impl_->net = t.pose_net();
+  impl_->net->eval();
+  impl_->device = device;
+  impl_->height = cfg.data.height;
+  impl_->width = cfg.data.width;
+  impl_->seq_length = cfg.data.seq_length;
+}
+PoseEstimator::~PoseEstimator() = default;
+PoseEstimator::PoseEstimator(PoseEstimator&&) noexcept = default;
+int64_t PoseEstimator::seq_length() const { return impl_->seq_length; }
+int64_t PoseEstimator::height() const { return impl_->height; }
+int64_t PoseEstimator::width() const { return impl_->width; }
+torch::Tensor PoseEstimator::last_masks() const { return impl_->masks; }
+
+std::vector<Eigen::Matrix4d> PoseEstimator::predict(const std::vector<cv::Mat>& frames) {
+  const int64_t L = impl_->seq_length, mid = L / 2;
+  if (static_cast<int64_t>(frames.size()) != L) {
+    throw Error("PoseEstimator: expected " + std::to_string(L) + " frames, got " + std::to_string(frames.size()));
+  }
+  torch::InferenceMode guard;
+  std::vector<torch::Tensor> srcs;
+  torch::Tensor tgt;
+  for (int64_t i = 0; i < L; ++i) {
+    auto x = preprocess(frames[i], impl_->height, impl_->width);
+    if (i == mid) tgt = x;
+    else srcs.push_back(x);
+  }
+  const auto out = impl_->net->forward(tgt.to(impl_->device), torch::cat(srcs, 1).to(impl_->device));
+  const auto pose = out.pose[0].to(torch::kCPU).contiguous();  // [N,6]
+  impl_->masks = out.exp_logits.empty() ? torch::Tensor() : models::explainability_mask(out.exp_logits[0])[0].to(torch::kCPU);
+  std::vector<Eigen::Matrix4d> result;
+  int64_t k = 0;
+  for (int64_t i = 0; i < L; ++i) {
+    if (i == mid) {
+      result.push_back(Eigen::Matrix4d::Identity());
+    } else {
+      result.push_back(pose_vector_to_matrix(pose[k++].data_ptr<float>()));
+    }
+  }
+  return result;
+}
+
+}  // namespace sfm

@@ -1,0 +1,64 @@
+// The C++ API for users' own programs: depth from one image, motion from a
+// snippet. Loads a training checkpoint (or, see export.h, a TorchScript model).
+#pragma once
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+#include <torch/torch.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "models/dispnet.h"
+#include "models/posexpnet.h"
+
+namespace sfm {
+
+// BGR 8-bit image of any size -> [1,3,h,w] in [-1, 1] at the network's size (area resize).
+torch::Tensor preprocess(const cv::Mat& bgr, int64_t height, int64_t width);
+
+class DepthPredictor {
+ public:
+  // A checkpoint written by `sfmlearner train` or a depth.pt written by `sfmlearner export`.
+  explicit DepthPredictor(const std::string& path, torch::Device device = torch::kCPU);
+  ~DepthPredictor();
+  DepthPredictor(DepthPredictor&&) noexcept;
+
+  // Depth (CV_32F, up to scale) at the input image's size: the network runs at
+  // its training size and its depth is resized back bilinearly.
+  cv::Mat predict(const cv::Mat& bgr);
+  // Disparity at the network's size ([1,1,h,w] tensor).
+  torch::Tensor disparity(const cv::Mat& bgr);
+  int64_t height() const;
+  int64_t width() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+class PoseEstimator {
+ public:
+  explicit PoseEstimator(const std::string& path, torch::Device device = torch::kCPU);
+  ~PoseEstimator();
+  PoseEstimator(PoseEstimator&&) noexcept;
+
+  // frames: seq_length() BGR images in time order. Returns seq_length() 4x4
+  // transforms src_from_tgt (target = the middle frame; its own is identity).
+  std::vector<Eigen::Matrix4d> predict(const std::vector<cv::Mat>& frames);
+  // Explainability masks [N,h,w] of the last predict() (empty without masks).
+  torch::Tensor last_masks() const;
+  int64_t seq_length() const;
+  int64_t height() const;
+  int64_t width() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// A pose vector (tx, ty, tz, rx, ry, rz) as a 4x4 transform (Euler R = Rx Ry Rz).
+Eigen::Matrix4d pose_vector_to_matrix(const float* v);
+
+}  // namespace sfm

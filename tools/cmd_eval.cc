@@ -1,0 +1,62 @@
+// sfmlearner eval-depth / eval-pose: the paper's Table 1 and Table 3 protocols.
+#include "sfmlearner/eval_tools.h"
+#include "tools/commands.h"
+
+namespace sfm::tools {
+
+void add_eval_depth_command(CLI::App& app) {
+  auto o = std::make_shared<eval::EvalDepthOptions>();
+  auto gt = std::make_shared<std::string>("vel-depth");
+  auto clamp = std::make_shared<std::string>("scale-then-clamp");
+  auto* cmd = app.add_subcommand("eval-depth", "Depth on the Eigen split (Table 1): velodyne ground truth, crop, "
+                                               "median scaling, seven metrics");
+  cmd->add_option("--kitti-dir", o->kitti_dir, "KITTI raw root (date folders)")->required();
+  cmd->add_option("--test-files", o->test_files, "Test list, e.g. splits/eigen/test_files.txt")->required();
+  auto* model = cmd->add_option("--checkpoint,--model", o->checkpoint, "Training checkpoint or exported depth model");
+  cmd->add_option("--predictions", o->predictions, "Or an [N,H,W] float32 .npy of depths, one per test line")
+      ->excludes(model);
+  cmd->add_option("--max-depth", o->protocol.max_depth, "Depth cap: 80 (upper half of Table 1) or 50")->capture_default_str();
+  cmd->add_option("--min-depth", o->protocol.min_depth, "Minimum valid depth")->capture_default_str();
+  cmd->add_option("--gt", *gt, "Ground-truth depth: vel-depth (velodyne x, the reference; default) or cam-z (the port)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"vel-depth", "cam-z"}));
+  cmd->add_option("--clamp", *clamp, "scale-then-clamp (PROTOCOLS.md, the port; default) or clamp-then-scale (TF reference)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"scale-then-clamp", "clamp-then-scale"}));
+  cmd->add_option("--train-files", o->train_files, "Also score the 'train set mean' baseline over this list");
+  cmd->add_flag("--skip-missing", o->skip_missing, "Evaluate the present images when some of the list are missing");
+  cmd->add_option("--out", o->out_dir, "Write predictions.npy, per_image.csv, summary.md and summary.tex here");
+  cmd->add_option("--name", o->name, "Row name in the table")->capture_default_str();
+  cmd->callback([o, gt, clamp] {
+    o->protocol.gt = *gt == "cam-z" ? kitti::GtDepth::CameraZ : kitti::GtDepth::VeloX;
+    o->protocol.clamp_before_scale = *clamp == "clamp-then-scale";
+    const auto r = eval::run_eval_depth(*o);
+    std::printf("%lld images%s\n%s", static_cast<long long>(r.images),
+                r.missing ? (" (" + std::to_string(r.missing) + " missing, skipped)").c_str() : "",
+                r.table_markdown.c_str());
+  });
+}
+
+void add_eval_pose_command(CLI::App& app) {
+  auto o = std::make_shared<eval::EvalPoseOptions>();
+  auto* cmd = app.add_subcommand("eval-pose", "Pose on KITTI odometry (Table 3): snippet ATE with scale alignment, "
+                                              "mean-odometry baseline, chained-trajectory KITTI errors");
+  cmd->add_option("--odometry-dir", o->odometry_dir, "Folder holding sequences/NN/ and poses/NN.txt")->required();
+  cmd->add_option("--sequence", o->sequence, "Sequence")->capture_default_str();
+  auto* model = cmd->add_option("--checkpoint,--model", o->checkpoint, "Training checkpoint or exported pose model");
+  cmd->add_option("--predictions", o->predictions, "Or a folder of TUM snippet files (000000.txt, ...)")->excludes(model);
+  cmd->add_option("--seq-length", o->seq_length, "Frames per snippet")->capture_default_str();
+  cmd->add_option("--write-gt-snippets", o->write_gt_snippets, "Write the ground-truth snippets (TUM format) here");
+  cmd->add_option("--out", o->out_dir, "Write per_snippet.csv, pred_snippets/, trajectories and summary.md here");
+  cmd->callback([o] {
+    const auto r = eval::run_eval_pose(*o);
+    if (o->checkpoint.empty() && o->predictions.empty()) {
+      std::printf("wrote %lld ground-truth snippets to %s\n", static_cast<long long>(r.snippets),
+                  o->write_gt_snippets.c_str());
+      return;
+    }
+    std::printf("%s", r.table_markdown.c_str());
+  });
+}
+
+}  // namespace sfm::tools
