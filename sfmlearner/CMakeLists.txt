@@ -1,6 +1,7 @@
 add_library(sfmlearner
   config.cc
   dataset.cc
+  demo.cc
   error.cc
   eval.cc
   eval_tools.cc

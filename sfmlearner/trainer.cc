@@ -320,14 +320,18 @@ class LogHook : public Hook {
     csv_.open(csv_path_, std::ios::app);
     jsonl_.open(jsonl_path_, std::ios::app);
     if (!csv_ || !jsonl_) fail(csv_path_.string(), "cannot open log for writing (read-only folder?)");
-    if (fresh) csv_ << "step,total,photometric,explainability,smoothness,lr,steps_per_s\n";
+    if (fresh) csv_ << "step,total,photometric,explainability,smoothness,lr,steps_per_s,disp_mean,disp_saturated\n";
     events_ = std::make_unique<EventWriter>(dir.string());
   }
 
   void after_step(Trainer& t, const StepResult& r, const Batch& batch) override {
     const auto& c = t.config().train;
-    window_.push_back(torch::stack({r.terms.total, r.terms.photometric, r.terms.explainability, r.terms.smoothness})
-                          .detach());
+    // The disparity's distribution is logged too: a network whose disparity
+    // saturates at 10.01 has collapsed to a constant depth.
+    const auto disp = r.disparity.detach();
+    window_.push_back(torch::stack({r.terms.total.detach(), r.terms.photometric.detach(),
+                                    r.terms.explainability.detach(), r.terms.smoothness.detach(), disp.mean(),
+                                    disp.gt(9.9).to(disp.dtype()).mean()}));
     const bool last = r.step == c.steps;
     if (r.step % c.log_every == 0 || last) flush_window(t, r);
     if (write_files_ && c.image_every > 0 && (r.step % c.image_every == 0 || r.step == 1)) log_images(t, r, batch);
@@ -349,34 +353,37 @@ class LogHook : public Hook {
     last_ = now;
     rate_ = dt > 0 ? n / dt : 0;
     const double total = mean[0].item<double>(), photo = mean[1].item<double>(), expl = mean[2].item<double>(),
-                 smooth = mean[3].item<double>();
+                 smooth = mean[3].item<double>(), disp_mean = mean[4].item<double>(), disp_sat = mean[5].item<double>();
     if (!have_first_) {
       summary_.first_photometric = photo;
       have_first_ = true;
     }
     summary_.last_photometric = photo;
     if (write_files_) {
-      char row[256];
-      std::snprintf(row, sizeof(row), "%lld,%.7g,%.7g,%.7g,%.7g,%.6g,%.4g\n", static_cast<long long>(r.step), total,
-                    photo, expl, smooth, r.lr, rate_);
+      char row[400];
+      std::snprintf(row, sizeof(row), "%lld,%.7g,%.7g,%.7g,%.7g,%.6g,%.4g,%.5g,%.4g\n", static_cast<long long>(r.step),
+                    total, photo, expl, smooth, r.lr, rate_, disp_mean, disp_sat);
       csv_ << row << std::flush;
       std::snprintf(row, sizeof(row),
                     "{\"step\": %lld, \"total\": %.7g, \"photometric\": %.7g, \"explainability\": %.7g, "
-                    "\"smoothness\": %.7g, \"lr\": %.6g, \"steps_per_s\": %.4g}\n",
-                    static_cast<long long>(r.step), total, photo, expl, smooth, r.lr, rate_);
+                    "\"smoothness\": %.7g, \"lr\": %.6g, \"steps_per_s\": %.4g, \"disp_mean\": %.5g, "
+                    "\"disp_saturated\": %.4g}\n",
+                    static_cast<long long>(r.step), total, photo, expl, smooth, r.lr, rate_, disp_mean, disp_sat);
       jsonl_ << row << std::flush;
       events_->add_scalar("loss/total", static_cast<float>(total), r.step);
       events_->add_scalar("loss/photometric", static_cast<float>(photo), r.step);
       events_->add_scalar("loss/explainability", static_cast<float>(expl), r.step);
       events_->add_scalar("loss/smoothness", static_cast<float>(smooth), r.step);
       events_->add_scalar("lr", static_cast<float>(r.lr), r.step);
+      events_->add_scalar("disparity/mean", static_cast<float>(disp_mean), r.step);
+      events_->add_scalar("disparity/saturated_fraction", static_cast<float>(disp_sat), r.step);
       events_->flush();
     }
     if (progress_ && !tty_) {
       const double eta = rate_ > 0 ? (t.config().train.steps - r.step) / rate_ : NAN;
       spdlog::info("step {}/{}  loss {:.4f} (photometric {:.4f}, explainability {:.4f}, smoothness {:.4f})  "
-                   "{:.2f} steps/s  ETA {}",
-                   r.step, t.config().train.steps, total, photo, expl, smooth, rate_, format_duration(eta));
+                   "disparity mean {:.2f}  {:.2f} steps/s  ETA {}",
+                   r.step, t.config().train.steps, total, photo, expl, smooth, disp_mean, rate_, format_duration(eta));
     }
   }
 

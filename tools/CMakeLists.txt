@@ -1,5 +1,6 @@
 add_executable(sfmlearner_cli
   main.cc
+  cmd_demo.cc
   cmd_eval.cc
   cmd_prepare.cc
   cmd_smoke.cc
@@ -7,7 +8,7 @@ add_executable(sfmlearner_cli
   cmd_train.cc
 )
 set_target_properties(sfmlearner_cli PROPERTIES OUTPUT_NAME sfmlearner)
-target_link_libraries(sfmlearner_cli PRIVATE sfmlearner spdlog::spdlog)
+target_link_libraries(sfmlearner_cli PRIVATE sfmlearner spdlog::spdlog ${CMAKE_DL_LIBS})
 if(TARGET CLI11::CLI11)
   target_link_libraries(sfmlearner_cli PRIVATE CLI11::CLI11)
 endif()

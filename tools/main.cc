@@ -2,6 +2,12 @@
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
+#include <dlfcn.h>
+#include <malloc.h>
+
+#include <cstdlib>
+#include <thread>
+
 #include <cstdio>
 #include <exception>
 
@@ -17,17 +23,34 @@ std::string first_line(const std::string& s) { return s.substr(0, s.find('\n'));
 }  // namespace
 
 int main(int argc, char** argv) {
+  // LibTorch allocates and frees large activation buffers every step. glibc
+  // serves those with mmap/munmap, so each step paid for fresh zeroed pages
+  // (two thirds of the CPU time went to the kernel). Keep freed memory in
+  // the heap instead.
+  mallopt(M_MMAP_THRESHOLD, 1 << 30);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_ARENA_MAX, 4);
+  // Threads: LibTorch parallelises each op itself, so OpenBLAS's own pool
+  // only oversubscribes the cores (measured: a third of the CPU spent
+  // spinning). And OpenMP here starts with one thread, whatever the core
+  // count, so LibTorch is given every core unless --threads says otherwise.
+  if (!std::getenv("OPENBLAS_NUM_THREADS")) {
+    using SetThreads = void (*)(int);
+    if (auto set = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set(1);
+  }
+  if (!std::getenv("OMP_NUM_THREADS")) torch::set_num_threads(std::max(1u, std::thread::hardware_concurrency()));
   CLI::App app{
       "sfmlearner: unsupervised learning of depth and ego-motion from video (Zhou et al., CVPR 2017)"};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Print help for every subcommand");
   int threads = 0;
-  app.add_option("--threads", threads, "Intra-op CPU threads (0: LibTorch's default)")
+  app.add_option("--threads", threads, "Intra-op CPU threads (0: all cores, or OMP_NUM_THREADS when set)")
       ->check(CLI::NonNegativeNumber);
   app.parse_complete_callback([&] {
     if (threads > 0) torch::set_num_threads(threads);
   });
 
+  sfm::tools::add_demo_command(app);
   sfm::tools::add_prepare_command(app);
   sfm::tools::add_train_command(app);
   sfm::tools::add_synth_command(app);

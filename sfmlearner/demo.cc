@@ -1,0 +1,281 @@
+#include "sfmlearner/demo.h"
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <filesystem>
+
+#include "sfmlearner/config.h"
+#include "sfmlearner/error.h"
+#include "sfmlearner/eval_tools.h"
+#include "sfmlearner/kitti.h"
+#include "sfmlearner/predictor.h"
+#include "sfmlearner/prepare.h"
+#include "sfmlearner/synth.h"
+#include "sfmlearner/text_io.h"
+#include "sfmlearner/trainer.h"
+#include "sfmlearner/visualize.h"
+
+namespace sfm {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int kTestDrive = 90;
+
+std::string drive_name(int d) {
+  char b[64];
+  std::snprintf(b, sizeof(b), "2011_09_26_drive_%04d_sync", d);
+  return b;
+}
+
+std::string frame_line(int drive, int frame) {
+  char b[128];
+  std::snprintf(b, sizeof(b), "2011_09_26/%s/image_02/data/%010d.png", drive_name(drive).c_str(), frame);
+  return b;
+}
+
+// Generates the world once: a marker file records what was generated.
+void synthesise(const DemoOptions& o, const fs::path& world, const fs::path& odom) {
+  const std::string what = "v1 drives " + std::to_string(o.train_drives) + " frames " +
+                           std::to_string(o.frames_per_drive) + " test " + std::to_string(o.test_frames) + " odom " +
+                           std::to_string(o.odometry_frames) + " size " + std::to_string(o.image_width) + "x" +
+                           std::to_string(o.image_height) + "\n";
+  const fs::path marker = world / "synth_complete.txt";
+  if (fs::exists(marker) && read_text_file(marker.string()) == what) {
+    spdlog::info("demo: reusing the synthetic world in {}", world.string());
+    return;
+  }
+  const char* trajectories[] = {"straight", "curved", "stop_and_go"};
+  auto base = [&] {
+    synth::SynthOptions s;
+    s.width = o.image_width;
+    s.height = o.image_height;
+    s.cameras = {2};
+    s.threads = o.threads;
+    s.moving_cars = 2;
+    return s;
+  };
+  for (int d = 1; d <= o.train_drives; ++d) {
+    auto s = base();
+    s.out_dir = world.string();
+    s.drive = d;
+    s.seed = static_cast<uint64_t>(d);
+    s.frames = o.frames_per_drive;
+    s.trajectory = trajectories[(d - 1) % 3];
+    spdlog::info("demo: synthesising training drive {} ({}, {} frames)", d, s.trajectory, s.frames);
+    synth::generate(s);
+  }
+  auto t = base();
+  t.out_dir = world.string();
+  t.drive = kTestDrive;
+  t.seed = 1000;  // scenes not seen in training
+  t.frames = o.test_frames;
+  t.trajectory = "curved";
+  spdlog::info("demo: synthesising the held-out test drive ({} frames)", t.frames);
+  synth::generate(t);
+  auto q = base();
+  q.out_dir = odom.string();
+  q.layout = "kitti_odometry";
+  q.sequence = "00";
+  q.seed = 2000;
+  q.frames = o.odometry_frames;
+  q.trajectory = "curved";
+  spdlog::info("demo: synthesising the odometry sequence ({} frames)", q.frames);
+  synth::generate(q);
+  write_file_atomic(marker.string(), what);
+}
+
+cv::Mat depth_colour(const cv::Mat& depth) {
+  cv::Mat disp(depth.size(), CV_32F, cv::Scalar(0));
+  for (int y = 0; y < depth.rows; ++y)
+    for (int x = 0; x < depth.cols; ++x) {
+      const float d = depth.at<float>(y, x);
+      disp.at<float>(y, x) = d > 0 ? 1.0f / d : 0.0f;
+    }
+  return colorize_disparity(torch::from_blob(disp.data, {disp.rows, disp.cols}, torch::kFloat));
+}
+
+void draw_trajectory(const std::vector<Eigen::Matrix4d>& gt, const std::vector<Eigen::Matrix4d>& pred_in,
+                     double scale, const std::string& path) {
+  std::vector<cv::Point2d> g, p;
+  for (size_t i = 0; i < gt.size(); ++i) {
+    const Eigen::Vector3d a = (gt[0].inverse() * gt[i]).topRightCorner<3, 1>();
+    const Eigen::Vector3d b = (pred_in[0].inverse() * pred_in[i]).topRightCorner<3, 1>() * scale;
+    g.emplace_back(a.x(), a.z());
+    p.emplace_back(b.x(), b.z());
+  }
+  double x0 = 1e18, x1 = -1e18, z0 = 1e18, z1 = -1e18;
+  for (const auto* v : {&g, &p})
+    for (const auto& q : *v) x0 = std::min(x0, q.x), x1 = std::max(x1, q.x), z0 = std::min(z0, q.y), z1 = std::max(z1, q.y);
+  const int size = 600, margin = 40;
+  const double span = std::max({x1 - x0, z1 - z0, 1.0});
+  cv::Mat img(size, size, CV_8UC3, cv::Scalar(255, 255, 255));
+  auto px = [&](const cv::Point2d& q) {
+    return cv::Point(static_cast<int>(margin + (q.x - x0) / span * (size - 2 * margin)),
+                     static_cast<int>(size - margin - (q.y - z0) / span * (size - 2 * margin)));
+  };
+  for (size_t i = 1; i < g.size(); ++i) cv::line(img, px(g[i - 1]), px(g[i]), cv::Scalar(0, 160, 0), 2, cv::LINE_AA);
+  for (size_t i = 1; i < p.size(); ++i) cv::line(img, px(p[i - 1]), px(p[i]), cv::Scalar(0, 0, 220), 2, cv::LINE_AA);
+  cv::putText(img, "ground truth", cv::Point(20, 25), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 160, 0), 2);
+  char label[96];
+  std::snprintf(label, sizeof(label), "predicted (scale x%.2f)", scale);
+  cv::putText(img, label, cv::Point(20, 50), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 220), 2);
+  cv::putText(img, "top view (x right, z forward)", cv::Point(20, size - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5,
+              cv::Scalar(80, 80, 80), 1);
+  cv::imwrite(path, img);
+}
+
+}  // namespace
+
+DemoResult run_demo(const DemoOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const fs::path root = fs::absolute(o.out_dir);
+  const fs::path world = root / "world_kitti_raw", odom = root / "world_kitti_odometry";
+  const fs::path prepared = root / "prepared", run = root / "run", pictures = root / "pictures";
+  fs::create_directories(pictures);
+
+  // The training config first, so a bad config fails before any work.
+  auto overrides = o.overrides;
+  overrides.push_back("data.root=" + prepared.string());
+  overrides.push_back("train.out_dir=" + run.string());
+  const Config config = load_config(o.config, overrides);
+
+  synthesise(o, world, odom);
+
+  PrepareOptions p;
+  p.input_dir = world.string();
+  p.output_dir = prepared.string();
+  p.seq_length = config.data.seq_length;
+  p.height = config.data.height;
+  p.width = config.data.width;
+  p.threads = o.threads;
+  const fs::path scenes = root / "test_scenes.txt";
+  write_file_atomic(scenes.string(), "2011_09_26_drive_" + std::string(drive_name(kTestDrive)).substr(17, 4) + "\n");
+  p.test_scenes = scenes.string();
+  const auto ps = prepare(p);
+  spdlog::info("demo: {} training snippets ({} new), {} validation", ps.train, ps.snippets_written, ps.val);
+
+  TrainRunOptions tr;
+  tr.resume = !latest_checkpoint(run.string()).empty();
+  const auto ts = run_training(config, tr);
+  const std::string ckpt = latest_checkpoint(run.string());
+
+  // Depth: the held-out drive, every other frame; the mean-depth baseline from
+  // the training drives' scans (every fifth frame).
+  std::string test_list, train_list;
+  for (int f = 2; f + 2 < o.test_frames; f += 2) test_list += frame_line(kTestDrive, f) + "\n";
+  for (int d = 1; d <= o.train_drives; ++d)
+    for (int f = 0; f < o.frames_per_drive; f += 5) train_list += frame_line(d, f) + "\n";
+  write_file_atomic((root / "test_files.txt").string(), test_list);
+  write_file_atomic((root / "train_files.txt").string(), train_list);
+  eval::EvalDepthOptions ed;
+  ed.kitti_dir = world.string();
+  ed.test_files = (root / "test_files.txt").string();
+  ed.train_files = (root / "train_files.txt").string();
+  ed.checkpoint = ckpt;
+  ed.out_dir = (root / "eval_depth").string();
+  const auto depth = eval::run_eval_depth(ed);
+
+  eval::EvalPoseResult pose;
+  const bool pose_model = config.data.seq_length == 5;
+  if (pose_model) {
+    eval::EvalPoseOptions ep;
+    ep.odometry_dir = odom.string();
+    ep.sequence = "00";
+    ep.checkpoint = ckpt;
+    ep.out_dir = (root / "eval_pose").string();
+    ep.seq_length = 5;
+    pose = eval::run_eval_pose(ep);
+    draw_trajectory(kitti::read_poses((odom / "poses/00.txt").string()),
+                    kitti::read_poses((root / "eval_pose/trajectory_kitti.txt").string()), pose.odometry.scale,
+                    (pictures / "trajectory.png").string());
+  }
+
+  // Pictures: input, predicted disparity, ground-truth depth for four test frames.
+  DepthPredictor predictor(ckpt);
+  for (int f : {6, o.test_frames / 3, o.test_frames / 2, o.test_frames - 6}) {
+    const fs::path img_path = world / frame_line(kTestDrive, f);
+    const cv::Mat img = cv::imread(img_path.string(), cv::IMREAD_COLOR);
+    if (img.empty()) continue;
+    const cv::Mat pred = predictor.predict(img);
+    char gt_name[32];
+    std::snprintf(gt_name, sizeof(gt_name), "%010d.png", f);
+    cv::Mat gt16 = cv::imread((world / "2011_09_26" / drive_name(kTestDrive) / "ground_truth/depth_02" / gt_name).string(),
+                              cv::IMREAD_UNCHANGED);
+    cv::Mat gt;
+    gt16.convertTo(gt, CV_32F, 1 / 256.0);
+    cv::Mat panel;
+    cv::vconcat(std::vector<cv::Mat>{img, depth_colour(pred), depth_colour(gt)}, panel);
+    char name[64];
+    std::snprintf(name, sizeof(name), "depth_%03d.png", f);
+    cv::imwrite((pictures / name).string(), panel);
+  }
+
+  // The table: ours, baselines, and the paper's published KITTI rows for context.
+  char b[2048];
+  std::string table = "\nDepth, held-out synthetic drive (Eigen protocol, cap 80 m, median scaling, " +
+                      std::to_string(depth.images) + " images)\n" + eval::metrics_header_markdown();
+  table += eval::metrics_row_markdown("ours (synthetic, measured)", depth.mean);
+  table += eval::metrics_row_markdown("train set mean (synthetic, measured)", depth.baseline);
+  table += "| SfMLearner paper, KITTI (published) | 0.208 | 1.768 | 6.856 | 0.283 | 0.678 | 0.885 | 0.957 |\n";
+  table += "| train set mean, KITTI (published) | 0.403 | 5.530 | 8.709 | 0.403 | 0.593 | 0.776 | 0.878 |\n";
+  if (pose_model) {
+    std::snprintf(b, sizeof(b),
+                  "\nPose, synthetic odometry sequence (5-frame snippets, ATE after scale alignment, %lld snippets)\n"
+                  "| method | ATE |\n|---|---|\n| ours (synthetic, measured) | %.4f +- %.4f |\n"
+                  "| mean odometry (synthetic, measured) | %.4f +- %.4f |\n"
+                  "| SfMLearner paper, KITTI seq 09 (published) | 0.021 +- 0.017 |\n"
+                  "| mean odometry, KITTI seq 09 (published) | 0.032 +- 0.026 |\n",
+                  static_cast<long long>(pose.ate.count), pose.ate.mean, pose.ate.std, pose.mean_odometry.mean,
+                  pose.mean_odometry.std);
+    table += b;
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const bool depth_floor = depth.mean.abs_rel <= 0.6 * depth.baseline.abs_rel && depth.mean.a1 > depth.baseline.a1;
+  const bool pose_floor = pose_model && pose.ate.mean <= 0.7 * pose.mean_odometry.mean;
+  std::snprintf(b, sizeof(b),
+                "\nTraining: steps %lld..%lld, photometric loss %.4f -> %.4f\n"
+                "Floors: depth abs_rel <= 0.6 x baseline and a1 above it: %s; pose ATE <= 0.7 x mean odometry: %s\n"
+                "Demo time %.1f s. Everything is in %s\n",
+                static_cast<long long>(ts.start_step), static_cast<long long>(ts.end_step), ts.first_photometric,
+                ts.last_photometric, depth_floor ? "met" : "NOT met",
+                pose_model ? (pose_floor ? "met" : "NOT met") : "n/a (3-frame model)", seconds, root.c_str());
+  table += b;
+
+  nlohmann::json j;
+  auto metrics = [](const eval::DepthMetrics& m) {
+    return nlohmann::json{{"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
+                          {"a1", m.a1},           {"a2", m.a2},         {"a3", m.a3}};
+  };
+  j["depth"] = {{"ours", metrics(depth.mean)}, {"train_set_mean", metrics(depth.baseline)}, {"images", depth.images}};
+  if (pose_model) {
+    j["pose"] = {{"ate_mean", pose.ate.mean},
+                 {"ate_std", pose.ate.std},
+                 {"mean_odometry_ate_mean", pose.mean_odometry.mean},
+                 {"mean_odometry_ate_std", pose.mean_odometry.std},
+                 {"snippets", pose.ate.count},
+                 {"t_err_percent", pose.odometry.t_err_percent},
+                 {"r_err_deg_per_100m", pose.odometry.r_err_deg_per_100m}};
+  }
+  j["training"] = {{"start_step", ts.start_step},
+                   {"end_step", ts.end_step},
+                   {"first_photometric", ts.first_photometric},
+                   {"last_photometric", ts.last_photometric}};
+  j["floors"] = {{"depth", depth_floor}, {"pose", pose_floor}};
+  j["seconds"] = seconds;
+  j["published_kitti"] = {{"paper_abs_rel", 0.208}, {"paper_a1", 0.678}, {"paper_ate_09", 0.021}, {"paper_ate_10", 0.020}};
+  DemoResult r;
+  r.seconds = seconds;
+  r.table = table;
+  r.results_json = (root / "results.json").string();
+  write_file_atomic(r.results_json, j.dump(2) + "\n");
+  write_file_atomic((root / "results.md").string(), table);
+  return r;
+}
+
+}  // namespace sfm

@@ -1,0 +1,31 @@
+// The main job: synthesise a KITTI-format world, prepare it, train, evaluate
+// depth and pose against their baselines, and draw the results.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace sfm {
+
+struct DemoOptions {
+  std::string out_dir = "demo_out";
+  std::string config = "configs/demo.yaml";
+  std::vector<std::string> overrides;  // --set for the training config
+  int train_drives = 3;
+  int frames_per_drive = 150;
+  int test_frames = 60;
+  int odometry_frames = 100;
+  int image_width = 624;   // synthetic images (intrinsics scaled from the KITTI rig)
+  int image_height = 188;
+  int threads = 2;
+};
+
+struct DemoResult {
+  double seconds = 0;
+  std::string table;         // printed results
+  std::string results_json;  // path
+};
+
+DemoResult run_demo(const DemoOptions& options);
+
+}  // namespace sfm

@@ -1,0 +1,28 @@
+// sfmlearner demo: the main job on built-in (synthetic) data.
+#include "sfmlearner/demo.h"
+#include "tools/commands.h"
+
+namespace sfm::tools {
+
+void add_demo_command(CLI::App& app) {
+  auto o = std::make_shared<DemoOptions>();
+  auto* cmd = app.add_subcommand(
+      "demo", "Synthesise a KITTI-format world, train on it, evaluate depth and pose against their baselines, "
+              "and draw the results (the README's first command)");
+  cmd->add_option("--out", o->out_dir, "Output folder (re-runs reuse its data and checkpoints)")->capture_default_str();
+  cmd->add_option("--config", o->config, "Training config")->capture_default_str();
+  cmd->add_option("--set", o->overrides, "Override a training config key, e.g. --set train.steps=300");
+  cmd->add_option("--train-drives", o->train_drives, "Synthetic training drives")->capture_default_str()->check(CLI::Range(1, 50));
+  cmd->add_option("--frames", o->frames_per_drive, "Frames per training drive")->capture_default_str()->check(CLI::Range(10, 100000));
+  cmd->add_option("--test-frames", o->test_frames, "Frames of the held-out test drive")->capture_default_str()->check(CLI::Range(12, 100000));
+  cmd->add_option("--odometry-frames", o->odometry_frames, "Frames of the odometry sequence")->capture_default_str()->check(CLI::Range(10, 100000));
+  cmd->add_option("--image-width", o->image_width, "Synthetic image width")->capture_default_str();
+  cmd->add_option("--image-height", o->image_height, "Synthetic image height")->capture_default_str();
+  cmd->callback([o] {
+    const auto r = run_demo(*o);
+    std::printf("%s", r.table.c_str());
+    std::printf("results: %s\n", r.results_json.c_str());
+  });
+}
+
+}  // namespace sfm::tools
