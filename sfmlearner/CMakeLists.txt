@@ -1,4 +1,5 @@
 add_library(sfmlearner
+  bench.cc
   config.cc
   dataset.cc
   demo.cc

@@ -239,11 +239,11 @@ DemoResult run_demo(const DemoOptions& o) {
   const bool depth_floor = depth.mean.abs_rel <= 0.6 * depth.baseline.abs_rel && depth.mean.a1 > depth.baseline.a1;
   const bool pose_floor = pose_model && pose.ate.mean <= 0.7 * pose.mean_odometry.mean;
   std::snprintf(b, sizeof(b),
-                "\nTraining: steps %lld..%lld, photometric loss %.4f -> %.4f\n"
+                "\nTraining: steps %lld..%lld, total loss %.4f -> %.4f, photometric %.4f -> %.4f\n"
                 "Floors: depth abs_rel <= 0.6 x baseline and a1 above it: %s; pose ATE <= 0.7 x mean odometry: %s\n"
                 "Demo time %.1f s. Everything is in %s\n",
-                static_cast<long long>(ts.start_step), static_cast<long long>(ts.end_step), ts.first_photometric,
-                ts.last_photometric, depth_floor ? "met" : "NOT met",
+                static_cast<long long>(ts.start_step), static_cast<long long>(ts.end_step), ts.first_total,
+                ts.last_total, ts.first_photometric, ts.last_photometric, depth_floor ? "met" : "NOT met",
                 pose_model ? (pose_floor ? "met" : "NOT met") : "n/a (3-frame model)", seconds, root.c_str());
   table += b;
 
@@ -264,6 +264,8 @@ DemoResult run_demo(const DemoOptions& o) {
   }
   j["training"] = {{"start_step", ts.start_step},
                    {"end_step", ts.end_step},
+                   {"first_total", ts.first_total},
+                   {"last_total", ts.last_total},
                    {"first_photometric", ts.first_photometric},
                    {"last_photometric", ts.last_photometric}};
   j["floors"] = {{"depth", depth_floor}, {"pose", pose_floor}};

@@ -356,9 +356,11 @@ class LogHook : public Hook {
                  smooth = mean[3].item<double>(), disp_mean = mean[4].item<double>(), disp_sat = mean[5].item<double>();
     if (!have_first_) {
       summary_.first_photometric = photo;
+      summary_.first_total = total;
       have_first_ = true;
     }
     summary_.last_photometric = photo;
+    summary_.last_total = total;
     if (write_files_) {
       char row[400];
       std::snprintf(row, sizeof(row), "%lld,%.7g,%.7g,%.7g,%.7g,%.6g,%.4g,%.5g,%.4g\n", static_cast<long long>(r.step),

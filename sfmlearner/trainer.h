@@ -104,6 +104,8 @@ struct TrainSummary {
   int64_t end_step = 0;
   double first_photometric = 0;  // mean over the first logging window
   double last_photometric = 0;   // mean over the last logging window
+  double first_total = 0;
+  double last_total = 0;
   double best_val = 0;
   int64_t skipped_samples = 0;
   double seconds = 0;

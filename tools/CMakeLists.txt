@@ -1,5 +1,6 @@
 add_executable(sfmlearner_cli
   main.cc
+  cmd_bench.cc
   cmd_demo.cc
   cmd_eval.cc
   cmd_prepare.cc

@@ -51,6 +51,7 @@ int main(int argc, char** argv) {
   });
 
   sfm::tools::add_demo_command(app);
+  sfm::tools::add_bench_command(app);
   sfm::tools::add_prepare_command(app);
   sfm::tools::add_train_command(app);
   sfm::tools::add_synth_command(app);

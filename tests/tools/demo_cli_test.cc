@@ -1,0 +1,55 @@
+// A shortened `sfmlearner demo` end to end through the command line.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <fstream>
+
+#include "sfmlearner/text_io.h"
+#include "tests/test_util.h"
+
+namespace sfm {
+namespace {
+
+namespace fs = std::filesystem;
+
+TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
+  sfm::testing::TempDir dir;
+  const std::string args = "demo --out " + (dir / "demo").string() + " --config " + SFM_SOURCE_DIR +
+                           "/configs/demo.yaml --train-drives 1 --frames 30 --test-frames 20 --odometry-frames 20 "
+                           "--image-width 416 --image-height 128 --set train.steps=60 --set data.height=64 "
+                           "--set data.width=208 --set train.log_every=10 --set train.val_every=30 "
+                           "--set train.checkpoint_every=30 --set train.image_every=0";
+  const auto r = sfm::testing::run_cli(args);
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  for (const char* s : {"train set mean (synthetic, measured)", "mean odometry (synthetic, measured)",
+                        "SfMLearner paper, KITTI (published)", "results:"}) {
+    EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
+  }
+  const auto j = nlohmann::json::parse(read_text_file((dir / "demo/results.json").string()));
+  // Training lowers the loss.
+  EXPECT_LT(j["training"]["last_total"].get<double>(), j["training"]["first_total"].get<double>());
+  EXPECT_EQ(j["training"]["end_step"].get<int>(), 60);
+  // Every number is a real evaluation: finite, in range, over the expected counts.
+  EXPECT_EQ(j["depth"]["images"].get<int>(), 8);  // frames 2, 4, ..., 16 of the 20-frame test drive
+  for (const char* k : {"ours", "train_set_mean"}) {
+    const double abs_rel = j["depth"][k]["abs_rel"].get<double>(), a1 = j["depth"][k]["a1"].get<double>();
+    EXPECT_GT(abs_rel, 0.0) << k;
+    EXPECT_LT(abs_rel, 2.0) << k;
+    EXPECT_GE(a1, 0.0) << k;
+    EXPECT_LE(a1, 1.0) << k;
+  }
+  EXPECT_EQ(j["pose"]["snippets"].get<int>(), 16);
+  EXPECT_GT(j["pose"]["mean_odometry_ate_mean"].get<double>(), 0.0);
+  for (const char* f : {"pictures/trajectory.png", "pictures/depth_006.png", "results.md", "eval_depth/per_image.csv",
+                        "eval_pose/per_snippet.csv", "run/config.yaml"}) {
+    EXPECT_TRUE(fs::exists(dir / "demo" / f)) << f;
+  }
+  // A second run reuses the world and the finished training.
+  const auto again = sfm::testing::run_cli(args);
+  ASSERT_EQ(again.exit_code, 0) << again.output;
+  EXPECT_NE(again.output.find("reusing the synthetic world"), std::string::npos) << again.output;
+  EXPECT_NE(again.output.find("resumed from"), std::string::npos) << again.output;
+}
+
+}  // namespace
+}  // namespace sfm

@@ -1,0 +1,28 @@
+// sfmlearner bench: training step, inference, loader and memory figures.
+#include "sfmlearner/bench.h"
+#include "tools/commands.h"
+
+namespace sfm::tools {
+
+void add_bench_command(CLI::App& app) {
+  auto o = std::make_shared<BenchOptions>();
+  auto json = std::make_shared<bool>(false);
+  auto* cmd = app.add_subcommand("bench", "Time a training step, depth and pose inference and the data loader "
+                                          "(defaults: the paper's setting, batch 4, 3 frames, 128 x 416)");
+  cmd->add_option("--batch", o->batch, "Batch size")->capture_default_str();
+  cmd->add_option("--height", o->height, "Image height")->capture_default_str();
+  cmd->add_option("--width", o->width, "Image width")->capture_default_str();
+  cmd->add_option("--seq-length", o->seq_length, "Snippet length (3 or 5)")->capture_default_str();
+  cmd->add_option("--width-mult", o->width_mult, "Network width multiplier")->capture_default_str();
+  cmd->add_option("--steps", o->steps, "Timed training steps (median)")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--data", o->data_root, "Prepared snippets: also measure the loader");
+  cmd->add_option("--loader-workers", o->loader_workers, "Loader threads")->capture_default_str();
+  cmd->add_flag("--no-explainability", [o](int64_t) { o->explainability = false; }, "Without the mask decoder");
+  cmd->add_flag("--json", *json, "Print JSON instead of a table");
+  cmd->callback([o, json] {
+    const auto r = run_bench(*o);
+    std::printf("%s", *json ? r.json().c_str() : r.table().c_str());
+  });
+}
+
+}  // namespace sfm::tools
