@@ -16,6 +16,7 @@ PACKAGES=(
   libeigen3-dev           # small fixed-size geometry (calibration, poses)
   libyaml-cpp-dev         # configs
   libspdlog-dev libfmt-dev
+  time                    # /usr/bin/time -v for the memory figures in BENCHMARKS.md
   libcli11-dev            # the command line: subcommands and --help without hand-written parsing
   nlohmann-json3-dev      # Cityscapes camera JSON, results.json
   libgtest-dev            # the test suite

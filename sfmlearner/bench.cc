@@ -44,7 +44,7 @@ double dispnet_flops(int64_t h, int64_t w, double wm) {
     const int level = 7 - j;
     const auto [sh, sw] = sizes[level - 1];
     const double c = ch(dec[j]);
-    flops += 2.0 * in * c * 9 * sh * sw;  // transposed conv (output size)
+    flops += 2.0 * in * c * 9 * ((sh + 1) / 2) * ((sw + 1) / 2);  // transposed conv: k x k per input pixel
     const double skip = level >= 2 ? ch(enc[level - 2]) : 0, disp = level <= 3 ? 1 : 0;
     flops += 2.0 * (c + skip + disp) * c * 9 * sh * sw;
     if (level <= 4) flops += 2.0 * c * 1 * 9 * sh * sw;
