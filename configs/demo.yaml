@@ -1,7 +1,11 @@
 # The main job's training (sfmlearner demo): a narrow network (width 0.25) at
 # the paper's resolution, 5-frame snippets so one model serves both the depth
-# and the pose evaluation, the paper's loss. data.root and train.out_dir are
-# set by the demo. About 0.38 s a step on a 2-core CPU.
+# and the pose evaluation, the paper's loss plus validity masking of
+# out-of-image samples. Without it, the sources ahead of the target (the
+# camera moves forward) send border pixels outside the image, zero padding
+# makes forward motion look costly there, and the pose net learned the
+# motion to past frames only (measured: +0.025/+0.013 vs -0.001/-0.000 in z).
+# data.root and train.out_dir are set by the demo. About 0.33 s a step here.
 data:
   seq_length: 5
   height: 128
@@ -15,6 +19,7 @@ model:
 loss:
   smooth_weight: 0.5
   exp_weight: 0.2
+  validity_mask: true
 optim:
   batch_size: 4
   lr: 5.0e-4

@@ -33,17 +33,11 @@ torch::Tensor read_cam_file(const std::string& path) {
 }
 
 std::vector<std::pair<std::string, std::string>> read_split_list(const std::string& path) {
-  std::istringstream in(read_text_file(path));
   std::vector<std::pair<std::string, std::string>> items;
-  std::string line;
-  int n = 0;
-  while (std::getline(in, line)) {
-    ++n;
-    const auto toks = split_ws(line);
-    if (toks.empty()) continue;
+  for_each_line(path, [&](int n, const std::vector<std::string>& toks, const std::string& line) {
     if (toks.size() != 2) fail(path, n, "expected '<folder> <frame>', got '" + line.substr(0, 80) + "'");
     items.emplace_back(toks[0], toks[1]);
-  }
+  });
   if (items.empty()) fail(path, "empty split list: expected '<folder> <frame>' lines");
   return items;
 }

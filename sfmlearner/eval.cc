@@ -83,15 +83,9 @@ bool depth_metrics(const cv::Mat& gt, const cv::Mat& pred_in, const DepthEvalOpt
 
 std::vector<TestImage> read_test_files(const std::string& kitti_dir, const std::string& list, bool skip_missing,
                                        int64_t* missing) {
-  std::istringstream in(read_text_file(list));
   std::vector<TestImage> out;
   std::vector<std::string> absent;
-  std::string line;
-  int n = 0;
-  while (std::getline(in, line)) {
-    ++n;
-    const auto toks = split_ws(line);
-    if (toks.empty()) continue;
+  for_each_line(list, [&](int n, const std::vector<std::string>& toks, const std::string&) {
     const fs::path rel(toks[0]);
     // date/drive/image_0X/data/frame.png
     auto it = rel.begin();
@@ -112,10 +106,10 @@ std::vector<TestImage> read_test_files(const std::string& kitti_dir, const std::
                      .string();
     if (!fs::exists(t.image) || !fs::exists(t.velodyne)) {
       absent.push_back(t.line);
-      continue;
+      return;
     }
     out.push_back(t);
-  }
+  });
   if (missing) *missing = static_cast<int64_t>(absent.size());
   if (!absent.empty() && !skip_missing) {
     std::string msg = std::to_string(absent.size()) + " of " + std::to_string(absent.size() + out.size()) +

@@ -50,12 +50,8 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   const auto items = read_test_files(o.kitti_dir, o.test_files, o.skip_missing, &missing);
   r.missing = missing;
   std::vector<std::string> all_lines;
-  {
-    std::istringstream in(read_text_file(o.test_files));
-    std::string line;
-    while (std::getline(in, line))
-      if (!split_ws(line).empty()) all_lines.push_back(split_ws(line)[0]);
-  }
+  for_each_line(o.test_files,
+                [&](int, const std::vector<std::string>& toks, const std::string&) { all_lines.push_back(toks[0]); });
 
   NpyArray given;
   if (!o.predictions.empty()) {

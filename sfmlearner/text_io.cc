@@ -82,15 +82,21 @@ std::vector<double> KeyValueFile::numbers(const std::string& key, int count) con
   return out;
 }
 
-std::vector<std::vector<double>> read_number_rows(const std::string& path, int columns) {
+void for_each_line(const std::string& path,
+                   const std::function<void(int, const std::vector<std::string>&, const std::string&)>& fn) {
   std::istringstream in(read_text_file(path));
-  std::vector<std::vector<double>> rows;
   std::string line;
   int n = 0;
   while (std::getline(in, line)) {
     ++n;
     const auto toks = split_ws(line);
-    if (toks.empty()) continue;
+    if (!toks.empty()) fn(n, toks, line);
+  }
+}
+
+std::vector<std::vector<double>> read_number_rows(const std::string& path, int columns) {
+  std::vector<std::vector<double>> rows;
+  for_each_line(path, [&](int n, const std::vector<std::string>& toks, const std::string&) {
     const std::string where = path + ":" + std::to_string(n);
     if (static_cast<int>(toks.size()) != columns) {
       throw Error(where + ": expected " + std::to_string(columns) + " numbers, got " +
@@ -100,7 +106,7 @@ std::vector<std::vector<double>> read_number_rows(const std::string& path, int c
     row.reserve(toks.size());
     for (const auto& t : toks) row.push_back(parse_number(t, where));
     rows.push_back(std::move(row));
-  }
+  });
   if (rows.empty()) fail(path, "empty file: expected rows of " + std::to_string(columns) + " numbers");
   return rows;
 }

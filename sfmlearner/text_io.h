@@ -3,6 +3,7 @@
 // the file, the line (or key) and what was expected.
 #pragma once
 
+#include <functional>
 #include <map>
 #include <string>
 #include <vector>
@@ -17,6 +18,10 @@ std::string read_text_file(const std::string& path);
 
 // Splits on whitespace.
 std::vector<std::string> split_ws(const std::string& line);
+
+// Calls fn(line number, whitespace tokens, raw line) for every non-blank line of a file.
+void for_each_line(const std::string& path,
+                   const std::function<void(int, const std::vector<std::string>&, const std::string&)>& fn);
 
 // "key: values" lines (KITTI calibration files). Values stay text until asked
 // for, since some keys (calib_time) are not numbers.
