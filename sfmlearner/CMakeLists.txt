@@ -8,6 +8,7 @@ add_library(sfmlearner
   eval_tools.cc
   kitti.cc
   npy.cc
+  parallel.cc
   predictor.cc
   prepare.cc
   synth.cc

@@ -33,6 +33,17 @@ Eigen::Matrix4d pose_vector_to_matrix(const float* v) {
   return m;
 }
 
+namespace {
+// The networks of a checkpoint, in eval mode, with the config they were trained with.
+Trainer load_trained(const std::string& path, torch::Device device) {
+  Trainer t(checkpoint_config(path), device);
+  t.load_checkpoint(path, /*weights_only=*/true);
+  t.disp_net()->eval();
+  t.pose_net()->eval();
+  return t;
+}
+}  // namespace
+
 struct DepthPredictor::Impl {
   models::DispNet net{nullptr};
   torch::Device device{torch::kCPU};
@@ -40,11 +51,9 @@ struct DepthPredictor::Impl {
 };
 
 DepthPredictor::DepthPredictor(const std::string& path, torch::Device device) : impl_(std::make_unique<Impl>()) {
-  const Config cfg = checkpoint_config(path);
-  Trainer t(cfg, device);
-  t.load_checkpoint(path, /*weights_only=*/true);
+  Trainer t = load_trained(path, device);
+  const Config& cfg = t.config();
   impl_->net = t.disp_net();
-  impl_->net->eval();
   impl_->device = device;
   impl_->height = cfg.data.height;
   impl_->width = cfg.data.width;
@@ -77,11 +86,9 @@ struct PoseEstimator::Impl {
 };
 
 PoseEstimator::PoseEstimator(const std::string& path, torch::Device device) : impl_(std::make_unique<Impl>()) {
-  const Config cfg = checkpoint_config(path);
-  Trainer t(cfg, device);
-  t.load_checkpoint(path, /*weights_only=*/true);
+  Trainer t = load_trained(path, device);
+  const Config& cfg = t.config();
   impl_->net = t.pose_net();
-  impl_->net->eval();
   impl_->device = device;
   impl_->height = cfg.data.height;
   impl_->width = cfg.data.width;

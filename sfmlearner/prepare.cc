@@ -22,6 +22,7 @@
 #include "sfmlearner/dataset.h"
 #include "sfmlearner/error.h"
 #include "sfmlearner/kitti.h"
+#include "sfmlearner/parallel.h"
 #include "sfmlearner/text_io.h"
 
 #include <nlohmann/json.hpp>
@@ -537,44 +538,24 @@ PrepareSummary prepare(const PrepareOptions& o) {
     for (size_t t = reach; t + reach < seqs[i].frames.size(); ++t) jobs.push_back({i, t});
   }
 
-  std::atomic<size_t> next{0}, done{0};
+  std::atomic<size_t> done{0};
   std::atomic<int64_t> written{0}, existing{0};
-  std::mutex error_mutex;
-  std::string first_error;
-  auto worker = [&] {
-    for (;;) {
-      const size_t j = next.fetch_add(1);
-      if (j >= jobs.size()) return;
-      {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (!first_error.empty()) return;
-      }
-      const auto& job = jobs[j];
-      const auto& s = seqs[job.seq];
-      const fs::path jpg = fs::path(o.output_dir) / s.name / (s.ids[job.target] + ".jpg");
-      try {
-        if (fs::exists(jpg) && fs::exists(fs::path(o.output_dir) / s.name / (s.ids[job.target] + "_cam.txt"))) {
-          existing.fetch_add(1);
-        } else {
-          write_snippet(o, s, job.target);
-          written.fetch_add(1);
-        }
-      } catch (const std::exception& e) {
-        std::lock_guard<std::mutex> lock(error_mutex);
-        if (first_error.empty()) first_error = e.what();
-        return;
-      }
-      const size_t d = done.fetch_add(1) + 1;
-      if (o.progress && ::isatty(2) && (d % 16 == 0 || d == jobs.size())) {
-        std::fprintf(stderr, "\rprepare: %zu/%zu snippets", d, jobs.size());
-      }
+  parallel_for(jobs.size(), o.threads, [&](size_t j) {
+    const auto& job = jobs[j];
+    const auto& s = seqs[job.seq];
+    const fs::path dir = fs::path(o.output_dir) / s.name;
+    if (fs::exists(dir / (s.ids[job.target] + ".jpg")) && fs::exists(dir / (s.ids[job.target] + "_cam.txt"))) {
+      existing.fetch_add(1);
+    } else {
+      write_snippet(o, s, job.target);
+      written.fetch_add(1);
     }
-  };
-  std::vector<std::thread> pool;
-  for (int i = 0; i < std::max(1, o.threads); ++i) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
+    const size_t d = done.fetch_add(1) + 1;
+    if (o.progress && ::isatty(2) && (d % 16 == 0 || d == jobs.size())) {
+      std::fprintf(stderr, "\rprepare: %zu/%zu snippets", d, jobs.size());
+    }
+  });
   if (o.progress && ::isatty(2) && !jobs.empty()) std::fprintf(stderr, "\n");
-  if (!first_error.empty()) throw Error(first_error);
   summary.snippets_written = written;
   summary.snippets_existing = existing;
 

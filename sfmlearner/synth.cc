@@ -20,6 +20,7 @@
 #include <unistd.h>
 
 #include "sfmlearner/error.h"
+#include "sfmlearner/parallel.h"
 #include "sfmlearner/text_io.h"
 
 namespace sfm::synth {
@@ -941,63 +942,47 @@ SynthSummary generate(const SynthOptions& o) {
     write_file_atomic((root / "poses" / (o.sequence + ".txt")).string(), poses_cam0);
   }
 
-  std::atomic<size_t> next{0}, done{0};
-  std::mutex err_mutex;
-  std::string first_error;
-  auto worker = [&] {
-    for (;;) {
-      const size_t i = next.fetch_add(1);
-      if (i >= poses.size()) return;
-      try {
-        const auto boxes = scene.boxes_at(static_cast<int64_t>(i));
-        const double light = o.lighting_change ? 1.0 + 0.15 * std::sin(2 * M_PI * static_cast<double>(i) / 60.0) : 1.0;
-        char name[32];
-        for (int cam : o.cameras) {
-          const Matrix4d world_from_cam = poses[i] * cam_from_cam0(cam).inverse();
-          View v;
-          v.R = world_from_cam.topLeftCorner<3, 3>();
-          v.o = world_from_cam.topRightCorner<3, 1>();
-          const Matrix3d K = calib.cam.P_rect[cam].leftCols<3>();
-          v.Kinv = K.inverse();
-          v.f = K(0, 0);
-          v.width = o.width;
-          v.height = o.height;
-          const Caster caster(scene, boxes, v, light);
-          const Rendered r = render(caster, o.supersample);
-          if (o.layout == "kitti_raw") {
-            std::snprintf(name, sizeof(name), "%010zu.png", i);
-            write_png(drive / ("image_0" + std::to_string(cam)) / "data" / name, r.image);
-            write_png(drive / "ground_truth" / ("depth_0" + std::to_string(cam)) / name, depth_png(r.depth));
-          } else {
-            std::snprintf(name, sizeof(name), "%06zu.png", i);
-            write_png(seq / ("image_" + std::to_string(cam)) / name, r.image);
-            write_png(seq / ("depth_" + std::to_string(cam)) / name, depth_png(r.depth));
-          }
-        }
-        if (o.layout == "kitti_raw") {
-          std::snprintf(name, sizeof(name), "%010zu.txt", i);
-          write_file_atomic((drive / "oxts" / "data" / name).string(), oxts_line(imu_rel, i, origin, lat0));
-          if (o.velodyne) {
-            const auto pts = scan(scene, boxes, poses[i] * cam0_from_velo);
-            std::snprintf(name, sizeof(name), "%010zu.bin", i);
-            write_file_atomic((drive / "velodyne_points" / "data" / name).string(),
-                              std::string(reinterpret_cast<const char*>(pts.data()), pts.size() * sizeof(float)));
-          }
-        }
-      } catch (const std::exception& e) {
-        std::lock_guard<std::mutex> lock(err_mutex);
-        if (first_error.empty()) first_error = e.what();
-        return;
+  std::atomic<size_t> done{0};
+  parallel_for(poses.size(), o.threads, [&](size_t i) {
+    const auto boxes = scene.boxes_at(static_cast<int64_t>(i));
+    const double light = o.lighting_change ? 1.0 + 0.15 * std::sin(2 * M_PI * static_cast<double>(i) / 60.0) : 1.0;
+    char name[32];
+    for (int cam : o.cameras) {
+      const Matrix4d world_from_cam = poses[i] * cam_from_cam0(cam).inverse();
+      View v;
+      v.R = world_from_cam.topLeftCorner<3, 3>();
+      v.o = world_from_cam.topRightCorner<3, 1>();
+      const Matrix3d K = calib.cam.P_rect[cam].leftCols<3>();
+      v.Kinv = K.inverse();
+      v.f = K(0, 0);
+      v.width = o.width;
+      v.height = o.height;
+      const Caster caster(scene, boxes, v, light);
+      const Rendered r = render(caster, o.supersample);
+      if (o.layout == "kitti_raw") {
+        std::snprintf(name, sizeof(name), "%010zu.png", i);
+        write_png(drive / ("image_0" + std::to_string(cam)) / "data" / name, r.image);
+        write_png(drive / "ground_truth" / ("depth_0" + std::to_string(cam)) / name, depth_png(r.depth));
+      } else {
+        std::snprintf(name, sizeof(name), "%06zu.png", i);
+        write_png(seq / ("image_" + std::to_string(cam)) / name, r.image);
+        write_png(seq / ("depth_" + std::to_string(cam)) / name, depth_png(r.depth));
       }
-      const size_t d = done.fetch_add(1) + 1;
-      if (o.progress && ::isatty(2)) std::fprintf(stderr, "\rsynth: %zu/%zu frames", d, poses.size());
     }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 0; t < std::max(1, o.threads); ++t) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
+    if (o.layout == "kitti_raw") {
+      std::snprintf(name, sizeof(name), "%010zu.txt", i);
+      write_file_atomic((drive / "oxts" / "data" / name).string(), oxts_line(imu_rel, i, origin, lat0));
+      if (o.velodyne) {
+        const auto pts = scan(scene, boxes, poses[i] * cam0_from_velo);
+        std::snprintf(name, sizeof(name), "%010zu.bin", i);
+        write_file_atomic((drive / "velodyne_points" / "data" / name).string(),
+                          std::string(reinterpret_cast<const char*>(pts.data()), pts.size() * sizeof(float)));
+      }
+    }
+    const size_t d = done.fetch_add(1) + 1;
+    if (o.progress && ::isatty(2)) std::fprintf(stderr, "\rsynth: %zu/%zu frames", d, poses.size());
+  });
   if (o.progress && ::isatty(2)) std::fprintf(stderr, "\n");
-  if (!first_error.empty()) throw Error(first_error);
   summary.seconds_per_frame = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
                               static_cast<double>(poses.size());
   return summary;
