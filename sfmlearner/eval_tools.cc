@@ -42,7 +42,7 @@ void progress(const char* what, size_t i, size_t n) {
 
 EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   if (o.checkpoint.empty() == o.predictions.empty()) {
-    throw Error("eval-depth: give exactly one of --checkpoint/--model or --predictions");
+    throw Error("eval-depth: give exactly one of --checkpoint or --predictions");
   }
   EvalDepthResult r;
   // All lines (for --predictions indexing), then the present ones.
@@ -181,7 +181,7 @@ std::vector<std::string> sequence_images(const fs::path& dir) {
 EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
   const bool gt_only = o.checkpoint.empty() && o.predictions.empty() && !o.write_gt_snippets.empty();
   if (!gt_only && o.checkpoint.empty() == o.predictions.empty()) {
-    throw Error("eval-pose: give exactly one of --checkpoint/--model or --predictions (or only --write-gt-snippets)");
+    throw Error("eval-pose: give exactly one of --checkpoint or --predictions (or only --write-gt-snippets)");
   }
   if (o.seq_length < 2) throw Error("eval-pose: --seq-length must be >= 2");
   EvalPoseResult r;

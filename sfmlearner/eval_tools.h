@@ -12,7 +12,7 @@ namespace sfm::eval {
 struct EvalDepthOptions {
   std::string kitti_dir;
   std::string test_files;
-  std::string checkpoint;        // a training checkpoint (or exported depth.pt)
+  std::string checkpoint;        // a training checkpoint
   std::string predictions;       // or an [N,H,W] .npy of depths, one per test line
   std::string train_files;       // optional: a list for the "train set mean" baseline
   std::string out_dir;           // predictions.npy, per_image.csv, summary.md, summary.tex
@@ -35,7 +35,7 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& options);
 struct EvalPoseOptions {
   std::string odometry_dir;      // holds sequences/NN and poses/NN.txt
   std::string sequence = "09";
-  std::string checkpoint;        // a training checkpoint (or exported pose.pt)
+  std::string checkpoint;        // a training checkpoint
   std::string predictions;       // or a folder of TUM snippet files (%06d.txt by first frame)
   std::string out_dir;
   std::string write_gt_snippets; // write the ground-truth snippets (TUM) here

@@ -1,5 +1,5 @@
 // The C++ API for users' own programs: depth from one image, motion from a
-// snippet. Loads a training checkpoint (or, see export.h, a TorchScript model).
+// snippet. Loads a training checkpoint (ckpt_<step>.pt or best.pt).
 #pragma once
 
 #include <Eigen/Geometry>
@@ -20,7 +20,7 @@ torch::Tensor preprocess(const cv::Mat& bgr, int64_t height, int64_t width);
 
 class DepthPredictor {
  public:
-  // A checkpoint written by `sfmlearner train` or a depth.pt written by `sfmlearner export`.
+  // A checkpoint written by `sfmlearner train`.
   explicit DepthPredictor(const std::string& path, torch::Device device = torch::kCPU);
   ~DepthPredictor();
   DepthPredictor(DepthPredictor&&) noexcept;

@@ -12,7 +12,7 @@ void add_eval_depth_command(CLI::App& app) {
                                                "median scaling, seven metrics");
   cmd->add_option("--kitti-dir", o->kitti_dir, "KITTI raw root (date folders)")->required();
   cmd->add_option("--test-files", o->test_files, "Test list, e.g. splits/eigen/test_files.txt")->required();
-  auto* model = cmd->add_option("--checkpoint,--model", o->checkpoint, "Training checkpoint or exported depth model");
+  auto* model = cmd->add_option("--checkpoint", o->checkpoint, "Training checkpoint (ckpt_<step>.pt or best.pt)");
   cmd->add_option("--predictions", o->predictions, "Or an [N,H,W] float32 .npy of depths, one per test line")
       ->excludes(model);
   cmd->add_option("--max-depth", o->protocol.max_depth, "Depth cap: 80 (upper half of Table 1) or 50")->capture_default_str();
@@ -43,7 +43,7 @@ void add_eval_pose_command(CLI::App& app) {
                                               "mean-odometry baseline, chained-trajectory KITTI errors");
   cmd->add_option("--odometry-dir", o->odometry_dir, "Folder holding sequences/NN/ and poses/NN.txt")->required();
   cmd->add_option("--sequence", o->sequence, "Sequence")->capture_default_str();
-  auto* model = cmd->add_option("--checkpoint,--model", o->checkpoint, "Training checkpoint or exported pose model");
+  auto* model = cmd->add_option("--checkpoint", o->checkpoint, "Training checkpoint of a model with --seq-length frames");
   cmd->add_option("--predictions", o->predictions, "Or a folder of TUM snippet files (000000.txt, ...)")->excludes(model);
   cmd->add_option("--seq-length", o->seq_length, "Frames per snippet")->capture_default_str();
   cmd->add_option("--write-gt-snippets", o->write_gt_snippets, "Write the ground-truth snippets (TUM format) here");
