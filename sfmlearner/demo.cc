@@ -155,7 +155,8 @@ DemoResult run_demo(const DemoOptions& o) {
   p.width = config.data.width;
   p.threads = o.threads;
   const fs::path scenes = root / "test_scenes.txt";
-  write_file_atomic(scenes.string(), "2011_09_26_drive_" + std::string(drive_name(kTestDrive)).substr(17, 4) + "\n");
+  const std::string test_drive = drive_name(kTestDrive);
+  write_file_atomic(scenes.string(), test_drive.substr(0, test_drive.rfind("_sync")) + "\n");  // the scene name
   p.test_scenes = scenes.string();
   const auto ps = prepare(p);
   spdlog::info("demo: {} training snippets ({} new), {} validation", ps.train, ps.snippets_written, ps.val);

@@ -130,7 +130,7 @@ struct Path {
 
   static int64_t key(int64_t a, int64_t b) { return a * 1000003LL + b; }
 
-  void build(const std::vector<Matrix4d>& poses, double speed) {
+  void build(const std::vector<Matrix4d>& poses) {
     std::vector<Vector3d> raw;
     for (const auto& T : poses) raw.push_back(T.topRightCorner<3, 1>() + Vector3d(0, kCameraHeight, 0));
     // Extend 30 m behind and 100 m ahead along the end directions.
@@ -185,7 +185,6 @@ struct Path {
       fwd[i] = d.norm() > 1e-9 ? d.normalized() : Vector3d(0, 0, 1);
     }
     build_tiles();
-    (void)speed;
   }
 
   // Nearest sample per 0.5 m cell within kReach of the path, in 16 m tiles,
@@ -313,7 +312,7 @@ Vector3d random_color(std::mt19937_64& rng, double lo, double hi, double sat) {
 Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
   Scene sc;
   sc.seed = static_cast<uint32_t>(o.seed * 2654435761u + 17);
-  sc.path.build(poses, o.speed);
+  sc.path.build(poses);
   std::seed_seq seq{static_cast<uint32_t>(o.seed), static_cast<uint32_t>(o.seed >> 32), 0x5c3e5eedu};
   std::mt19937_64 rng(seq);
   std::uniform_real_distribution<double> u(0, 1);
