@@ -2,6 +2,7 @@ add_library(sfm_models
   blocks.cc
   dispnet.cc
   posexpnet.cc
+  script.cc
 )
 target_include_directories(sfm_models PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

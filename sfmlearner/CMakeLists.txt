@@ -6,6 +6,8 @@ add_library(sfmlearner
   error.cc
   eval.cc
   eval_tools.cc
+  export.cc
+  infer.cc
   kitti.cc
   npy.cc
   parallel.cc

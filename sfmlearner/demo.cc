@@ -44,7 +44,7 @@ void synthesise(const DemoOptions& o, const fs::path& world, const fs::path& odo
   const std::string what = "v1 drives " + std::to_string(o.train_drives) + " frames " +
                            std::to_string(o.frames_per_drive) + " test " + std::to_string(o.test_frames) + " odom " +
                            std::to_string(o.odometry_frames) + " size " + std::to_string(o.image_width) + "x" +
-                           std::to_string(o.image_height) + "\n";
+                           std::to_string(o.image_height) + " speed " + std::to_string(o.speed) + "\n";
   const fs::path marker = world / "synth_complete.txt";
   if (fs::exists(marker) && read_text_file(marker.string()) == what) {
     spdlog::info("demo: reusing the synthetic world in {}", world.string());
@@ -58,6 +58,7 @@ void synthesise(const DemoOptions& o, const fs::path& world, const fs::path& odo
     s.cameras = {2};
     s.threads = o.threads;
     s.moving_cars = 2;
+    s.speed = o.speed;
     return s;
   };
   for (int d = 1; d <= o.train_drives; ++d) {
@@ -98,36 +99,6 @@ cv::Mat depth_colour(const cv::Mat& depth) {
       disp.at<float>(y, x) = d > 0 ? 1.0f / d : 0.0f;
     }
   return colorize_disparity(torch::from_blob(disp.data, {disp.rows, disp.cols}, torch::kFloat));
-}
-
-void draw_trajectory(const std::vector<Eigen::Matrix4d>& gt, const std::vector<Eigen::Matrix4d>& pred_in,
-                     double scale, const std::string& path) {
-  std::vector<cv::Point2d> g, p;
-  for (size_t i = 0; i < gt.size(); ++i) {
-    const Eigen::Vector3d a = (gt[0].inverse() * gt[i]).topRightCorner<3, 1>();
-    const Eigen::Vector3d b = (pred_in[0].inverse() * pred_in[i]).topRightCorner<3, 1>() * scale;
-    g.emplace_back(a.x(), a.z());
-    p.emplace_back(b.x(), b.z());
-  }
-  double x0 = 1e18, x1 = -1e18, z0 = 1e18, z1 = -1e18;
-  for (const auto* v : {&g, &p})
-    for (const auto& q : *v) x0 = std::min(x0, q.x), x1 = std::max(x1, q.x), z0 = std::min(z0, q.y), z1 = std::max(z1, q.y);
-  const int size = 600, margin = 40;
-  const double span = std::max({x1 - x0, z1 - z0, 1.0});
-  cv::Mat img(size, size, CV_8UC3, cv::Scalar(255, 255, 255));
-  auto px = [&](const cv::Point2d& q) {
-    return cv::Point(static_cast<int>(margin + (q.x - x0) / span * (size - 2 * margin)),
-                     static_cast<int>(size - margin - (q.y - z0) / span * (size - 2 * margin)));
-  };
-  for (size_t i = 1; i < g.size(); ++i) cv::line(img, px(g[i - 1]), px(g[i]), cv::Scalar(0, 160, 0), 2, cv::LINE_AA);
-  for (size_t i = 1; i < p.size(); ++i) cv::line(img, px(p[i - 1]), px(p[i]), cv::Scalar(0, 0, 220), 2, cv::LINE_AA);
-  cv::putText(img, "ground truth", cv::Point(20, 25), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 160, 0), 2);
-  char label[96];
-  std::snprintf(label, sizeof(label), "predicted (scale x%.2f)", scale);
-  cv::putText(img, label, cv::Point(20, 50), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 220), 2);
-  cv::putText(img, "top view (x right, z forward)", cv::Point(20, size - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5,
-              cv::Scalar(80, 80, 80), 1);
-  cv::imwrite(path, img);
 }
 
 }  // namespace

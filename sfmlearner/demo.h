@@ -15,6 +15,7 @@ struct DemoOptions {
   int frames_per_drive = 150;
   int test_frames = 60;
   int odometry_frames = 100;
+  double speed = 0.6;      // metres per frame (10 Hz) of every synthetic drive
   int image_width = 624;   // synthetic images (intrinsics scaled from the KITTI rig)
   int image_height = 188;
   int threads = 2;

@@ -217,6 +217,20 @@ std::vector<Eigen::Matrix4d> read_tum(const std::string& path) {
   return out;
 }
 
+std::vector<Eigen::Matrix4d> chain_snippets(const std::vector<std::vector<Eigen::Matrix4d>>& snippets, size_t frames,
+                                            int seq_length) {
+  std::vector<Eigen::Matrix4d> traj{Eigen::Matrix4d::Identity()};
+  if (snippets.empty()) return traj;
+  const int mid = seq_length / 2;
+  for (size_t i = 0; i + 1 < frames; ++i) {
+    const size_t j =
+        std::min(snippets.size() - 1, static_cast<size_t>(std::max<int64_t>(0, static_cast<int64_t>(i) - mid)));
+    const size_t a = i - j;
+    traj.push_back(traj.back() * snippets[j][a].inverse() * snippets[j][a + 1]);
+  }
+  return traj;
+}
+
 OdometryErrors odometry_errors(const std::vector<Eigen::Matrix4d>& gt, const std::vector<Eigen::Matrix4d>& pred_in) {
   if (gt.size() != pred_in.size() || gt.size() < 2) throw Error("odometry_errors: trajectories differ in length");
   OdometryErrors e;

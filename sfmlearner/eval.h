@@ -91,6 +91,13 @@ struct OdometryErrors {
   int64_t segments = 0;
   double scale = 1;
 };
+// Chains snippet predictions into a trajectory world_from_cam over `frames`
+// frames: snippet s covers frames s .. s+L-1 as first_from_k (k = 0..L-1);
+// each frame-to-frame step is taken from the snippet whose target (middle
+// frame) is nearest the pair.
+std::vector<Eigen::Matrix4d> chain_snippets(const std::vector<std::vector<Eigen::Matrix4d>>& snippets, size_t frames,
+                                            int seq_length);
+
 OdometryErrors odometry_errors(const std::vector<Eigen::Matrix4d>& gt, const std::vector<Eigen::Matrix4d>& pred);
 
 }  // namespace sfm::eval

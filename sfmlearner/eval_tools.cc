@@ -42,7 +42,7 @@ void progress(const char* what, size_t i, size_t n) {
 
 EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   if (o.checkpoint.empty() == o.predictions.empty()) {
-    throw Error("eval-depth: give exactly one of --checkpoint or --predictions");
+    throw Error("eval-depth: give exactly one of --model, --checkpoint or --predictions");
   }
   EvalDepthResult r;
   // All lines (for --predictions indexing), then the present ones.
@@ -181,7 +181,7 @@ std::vector<std::string> sequence_images(const fs::path& dir) {
 EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
   const bool gt_only = o.checkpoint.empty() && o.predictions.empty() && !o.write_gt_snippets.empty();
   if (!gt_only && o.checkpoint.empty() == o.predictions.empty()) {
-    throw Error("eval-pose: give exactly one of --checkpoint or --predictions (or only --write-gt-snippets)");
+    throw Error("eval-pose: give exactly one of --model, --checkpoint or --predictions (or only --write-gt-snippets)");
   }
   if (o.seq_length < 2) throw Error("eval-pose: --seq-length must be >= 2");
   EvalPoseResult r;
@@ -267,13 +267,7 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
 
   // The full trajectory, chaining each frame-to-frame motion from the snippet
   // that holds the pair nearest its target.
-  std::vector<Eigen::Matrix4d> traj{Eigen::Matrix4d::Identity()};
-  const int mid = o.seq_length / 2;
-  for (size_t i = 0; i + 1 < gt_poses.size(); ++i) {
-    const size_t j = std::min(gt.size() - 1, static_cast<size_t>(std::max<int64_t>(0, static_cast<int64_t>(i) - mid)));
-    const size_t a = i - j;
-    traj.push_back(traj.back() * pred[j][a].inverse() * pred[j][a + 1]);
-  }
+  const auto traj = chain_snippets(pred, gt_poses.size(), o.seq_length);
   if (gt_poses.size() > 2) {
     r.odometry = odometry_errors(gt_poses, traj);
     r.has_odometry = true;

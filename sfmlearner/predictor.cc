@@ -2,9 +2,13 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <functional>
+#include <utility>
+
 #include "geometry/transforms.h"
 #include "sfmlearner/config.h"
 #include "sfmlearner/error.h"
+#include "sfmlearner/export.h"
 #include "sfmlearner/trainer.h"
 
 namespace sfm {
@@ -45,18 +49,25 @@ Trainer load_trained(const std::string& path, torch::Device device) {
 }  // namespace
 
 struct DepthPredictor::Impl {
-  models::DispNet net{nullptr};
+  std::function<torch::Tensor(const torch::Tensor&)> disparity;  // [B,3,h,w] -> [B,1,h,w]
   torch::Device device{torch::kCPU};
   int64_t height = 0, width = 0;
 };
 
 DepthPredictor::DepthPredictor(const std::string& path, torch::Device device) : impl_(std::make_unique<Impl>()) {
-  Trainer t = load_trained(path, device);
-  const Config& cfg = t.config();
-  impl_->net = t.disp_net();
   impl_->device = device;
-  impl_->height = cfg.data.height;
-  impl_->width = cfg.data.width;
+  if (is_exported_model(path)) {
+    auto m = load_exported_model(path, device);
+    if (m.kind != "depth") fail(path, "expected a depth model, got a " + m.kind + " model");
+    impl_->height = m.height;
+    impl_->width = m.width;
+    impl_->disparity = [module = m.module](const torch::Tensor& x) mutable { return module.forward({x}).toTensor(); };
+    return;
+  }
+  Trainer t = load_trained(path, device);
+  impl_->height = t.config().data.height;
+  impl_->width = t.config().data.width;
+  impl_->disparity = [net = t.disp_net()](const torch::Tensor& x) mutable { return net->forward(x).disparities[0]; };
 }
 DepthPredictor::~DepthPredictor() = default;
 DepthPredictor::DepthPredictor(DepthPredictor&&) noexcept = default;
@@ -66,7 +77,7 @@ int64_t DepthPredictor::width() const { return impl_->width; }
 torch::Tensor DepthPredictor::disparity(const cv::Mat& bgr) {
   torch::InferenceMode guard;
   const auto x = preprocess(bgr, impl_->height, impl_->width).to(impl_->device);
-  return impl_->net->forward(x).disparities[0].to(torch::kCPU);
+  return impl_->disparity(x).to(torch::kCPU);
 }
 
 cv::Mat DepthPredictor::predict(const cv::Mat& bgr) {
@@ -79,20 +90,42 @@ cv::Mat DepthPredictor::predict(const cv::Mat& bgr) {
 }
 
 struct PoseEstimator::Impl {
-  models::PoseExpNet net{nullptr};
+  // (target, sources) -> (pose [B,N,6], masks [B,N,h,w] or undefined)
+  std::function<std::pair<torch::Tensor, torch::Tensor>(const torch::Tensor&, const torch::Tensor&, bool)> run;
   torch::Device device{torch::kCPU};
   int64_t height = 0, width = 0, seq_length = 0;
+  bool has_masks = false, compute_masks = true;
   torch::Tensor masks;
 };
 
 PoseEstimator::PoseEstimator(const std::string& path, torch::Device device) : impl_(std::make_unique<Impl>()) {
-  Trainer t = load_trained(path, device);
-  const Config& cfg = t.config();
-  impl_->net = t.pose_net();
   impl_->device = device;
-  impl_->height = cfg.data.height;
-  impl_->width = cfg.data.width;
-  impl_->seq_length = cfg.data.seq_length;
+  if (is_exported_model(path)) {
+    auto m = load_exported_model(path, device);
+    if (m.kind != "pose") fail(path, "expected a pose model, got a " + m.kind + " model");
+    impl_->height = m.height;
+    impl_->width = m.width;
+    impl_->seq_length = m.seq_length;
+    impl_->has_masks = m.explainability;
+    impl_->run = [module = m.module](const torch::Tensor& tgt, const torch::Tensor& src, bool masks) mutable {
+      auto pose = module.forward({tgt, src}).toTensor();
+      torch::Tensor mask;
+      if (masks) mask = module.get_method("explainability")({tgt, src}).toTensor();
+      return std::make_pair(pose, mask);
+    };
+    return;
+  }
+  Trainer t = load_trained(path, device);
+  impl_->height = t.config().data.height;
+  impl_->width = t.config().data.width;
+  impl_->seq_length = t.config().data.seq_length;
+  impl_->has_masks = t.config().model.explainability;
+  impl_->run = [net = t.pose_net()](const torch::Tensor& tgt, const torch::Tensor& src, bool masks) mutable {
+    auto out = net->forward(tgt, src);
+    torch::Tensor mask;
+    if (masks && !out.exp_logits.empty()) mask = models::explainability_mask(out.exp_logits[0]);
+    return std::make_pair(out.pose, mask);
+  };
 }
 PoseEstimator::~PoseEstimator() = default;
 PoseEstimator::PoseEstimator(PoseEstimator&&) noexcept = default;
@@ -100,6 +133,8 @@ int64_t PoseEstimator::seq_length() const { return impl_->seq_length; }
 int64_t PoseEstimator::height() const { return impl_->height; }
 int64_t PoseEstimator::width() const { return impl_->width; }
 torch::Tensor PoseEstimator::last_masks() const { return impl_->masks; }
+bool PoseEstimator::has_masks() const { return impl_->has_masks; }
+void PoseEstimator::set_compute_masks(bool on) { impl_->compute_masks = on; }
 
 std::vector<Eigen::Matrix4d> PoseEstimator::predict(const std::vector<cv::Mat>& frames) {
   const int64_t L = impl_->seq_length, mid = L / 2;
@@ -114,9 +149,10 @@ std::vector<Eigen::Matrix4d> PoseEstimator::predict(const std::vector<cv::Mat>& 
     if (i == mid) tgt = x;
     else srcs.push_back(x);
   }
-  const auto out = impl_->net->forward(tgt.to(impl_->device), torch::cat(srcs, 1).to(impl_->device));
-  const auto pose = out.pose[0].to(torch::kCPU).contiguous();  // [N,6]
-  impl_->masks = out.exp_logits.empty() ? torch::Tensor() : models::explainability_mask(out.exp_logits[0])[0].to(torch::kCPU);
+  const auto out = impl_->run(tgt.to(impl_->device), torch::cat(srcs, 1).to(impl_->device),
+                              impl_->has_masks && impl_->compute_masks);
+  const auto pose = out.first[0].to(torch::kCPU).contiguous();  // [N,6]
+  impl_->masks = out.second.defined() ? out.second[0].to(torch::kCPU) : torch::Tensor();
   std::vector<Eigen::Matrix4d> result;
   int64_t k = 0;
   for (int64_t i = 0; i < L; ++i) {

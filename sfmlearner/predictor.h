@@ -1,5 +1,7 @@
 // The C++ API for users' own programs: depth from one image, motion from a
-// snippet. Loads a training checkpoint (ckpt_<step>.pt or best.pt).
+// snippet. Loads either a model written by `sfmlearner export` (depth.pt,
+// pose.pt: TorchScript) or a training checkpoint (ckpt_<step>.pt, best.pt);
+// which one is told from the file itself.
 #pragma once
 
 #include <Eigen/Geometry>
@@ -20,7 +22,7 @@ torch::Tensor preprocess(const cv::Mat& bgr, int64_t height, int64_t width);
 
 class DepthPredictor {
  public:
-  // A checkpoint written by `sfmlearner train`.
+  // depth.pt from `sfmlearner export`, or a checkpoint from `sfmlearner train`.
   explicit DepthPredictor(const std::string& path, torch::Device device = torch::kCPU);
   ~DepthPredictor();
   DepthPredictor(DepthPredictor&&) noexcept;
@@ -40,6 +42,7 @@ class DepthPredictor {
 
 class PoseEstimator {
  public:
+  // pose.pt from `sfmlearner export`, or a checkpoint from `sfmlearner train`.
   explicit PoseEstimator(const std::string& path, torch::Device device = torch::kCPU);
   ~PoseEstimator();
   PoseEstimator(PoseEstimator&&) noexcept;
@@ -47,8 +50,11 @@ class PoseEstimator {
   // frames: seq_length() BGR images in time order. Returns seq_length() 4x4
   // transforms src_from_tgt (target = the middle frame; its own is identity).
   std::vector<Eigen::Matrix4d> predict(const std::vector<cv::Mat>& frames);
-  // Explainability masks [N,h,w] of the last predict() (empty without masks).
+  // Explainability masks [N,h,w] of the last predict() (undefined when the
+  // model has none, or when set_compute_masks(false)).
   torch::Tensor last_masks() const;
+  bool has_masks() const;
+  void set_compute_masks(bool on);
   int64_t seq_length() const;
   int64_t height() const;
   int64_t width() const;

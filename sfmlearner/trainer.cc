@@ -199,6 +199,13 @@ Config checkpoint_config(const std::string& path) {
   return parse_config(cfg.toStringRef(), path + " (embedded config)");
 }
 
+int64_t checkpoint_step(const std::string& path) {
+  auto root = open_checkpoint(path);
+  torch::Tensor step;
+  root.read("step", step);
+  return step.item<int64_t>();
+}
+
 void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
   auto root = open_checkpoint(path);
   const std::string mismatch =

@@ -77,6 +77,8 @@ class Trainer {
 
 // Reads the config stored in a checkpoint (for export, evaluation and inference).
 Config checkpoint_config(const std::string& path);
+// The training step a checkpoint was written at.
+int64_t checkpoint_step(const std::string& path);
 
 class Hook {
  public:

@@ -1,6 +1,9 @@
 #include "sfmlearner/visualize.h"
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "sfmlearner/error.h"
 
 namespace sfm {
 
@@ -39,5 +42,38 @@ cv::Mat mask_to_mat(const torch::Tensor& mask) {
   auto m = (to_hw(mask) * 255).clamp(0, 255).to(torch::kUInt8).contiguous();
   return cv::Mat(static_cast<int>(m.size(0)), static_cast<int>(m.size(1)), CV_8UC1, m.data_ptr<uint8_t>()).clone();
 }
+
+void draw_trajectory(const std::vector<Eigen::Matrix4d>& gt, const std::vector<Eigen::Matrix4d>& pred_in,
+                     double scale, const std::string& path, const std::string& title) {
+  std::vector<cv::Point2d> g, p;
+  for (size_t i = 0; i < gt.size(); ++i) {
+    const Eigen::Vector3d a = (gt[0].inverse() * gt[i]).topRightCorner<3, 1>();
+    g.emplace_back(a.x(), a.z());
+  }
+  for (size_t i = 0; i < pred_in.size(); ++i) {
+    const Eigen::Vector3d b = (pred_in[0].inverse() * pred_in[i]).topRightCorner<3, 1>() * scale;
+    p.emplace_back(b.x(), b.z());
+  }
+  double x0 = 1e18, x1 = -1e18, z0 = 1e18, z1 = -1e18;
+  for (const auto* v : {&g, &p})
+    for (const auto& q : *v) x0 = std::min(x0, q.x), x1 = std::max(x1, q.x), z0 = std::min(z0, q.y), z1 = std::max(z1, q.y);
+  const int size = 600, margin = 40;
+  const double span = std::max({x1 - x0, z1 - z0, 1.0});
+  cv::Mat img(size, size, CV_8UC3, cv::Scalar(255, 255, 255));
+  auto px = [&](const cv::Point2d& q) {
+    return cv::Point(static_cast<int>(margin + (q.x - x0) / span * (size - 2 * margin)),
+                     static_cast<int>(size - margin - (q.y - z0) / span * (size - 2 * margin)));
+  };
+  for (size_t i = 1; i < g.size(); ++i) cv::line(img, px(g[i - 1]), px(g[i]), cv::Scalar(0, 160, 0), 2, cv::LINE_AA);
+  for (size_t i = 1; i < p.size(); ++i) cv::line(img, px(p[i - 1]), px(p[i]), cv::Scalar(0, 0, 220), 2, cv::LINE_AA);
+  if (!g.empty()) cv::putText(img, "ground truth", cv::Point(20, 25), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 160, 0), 2);
+  char label[96];
+  std::snprintf(label, sizeof(label), "predicted (scale x%.2f)", scale);
+  cv::putText(img, label, cv::Point(20, 50), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 0, 220), 2);
+  cv::putText(img, title.empty() ? std::string("top view (x right, z forward)") : title, cv::Point(20, size - 12), cv::FONT_HERSHEY_SIMPLEX, 0.5,
+              cv::Scalar(80, 80, 80), 1);
+  if (!cv::imwrite(path, img)) fail(path, "cannot write the trajectory plot");
+}
+
 
 }  // namespace sfm

@@ -1,8 +1,12 @@
 // Pictures of tensors: images, colour-mapped disparities, masks.
 #pragma once
 
+#include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 #include <torch/torch.h>
+
+#include <string>
+#include <vector>
 
 namespace sfm {
 
@@ -13,5 +17,10 @@ cv::Mat image_to_mat(const torch::Tensor& image);
 cv::Mat colorize_disparity(const torch::Tensor& disparity);
 // [H,W] or [1,H,W] in [0, 1] -> 8-bit gray.
 cv::Mat mask_to_mat(const torch::Tensor& mask);
+// Top view (x right, z forward) of a predicted trajectory (red, its positions
+// times `scale`) over the ground truth (green; may be empty), both relative to
+// their first pose, written as a 600 x 600 PNG.
+void draw_trajectory(const std::vector<Eigen::Matrix4d>& gt, const std::vector<Eigen::Matrix4d>& pred,
+                     double scale, const std::string& path, const std::string& title = "");
 
 }  // namespace sfm

@@ -3,6 +3,8 @@ add_executable(sfmlearner_cli
   cmd_bench.cc
   cmd_demo.cc
   cmd_eval.cc
+  cmd_export.cc
+  cmd_infer.cc
   cmd_prepare.cc
   cmd_smoke.cc
   cmd_synth.cc

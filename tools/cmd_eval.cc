@@ -12,9 +12,12 @@ void add_eval_depth_command(CLI::App& app) {
                                                "median scaling, seven metrics");
   cmd->add_option("--kitti-dir", o->kitti_dir, "KITTI raw root (date folders)")->required();
   cmd->add_option("--test-files", o->test_files, "Test list, e.g. splits/eigen/test_files.txt")->required();
-  auto* model = cmd->add_option("--checkpoint", o->checkpoint, "Training checkpoint (ckpt_<step>.pt or best.pt)");
+  auto* model = cmd->add_option("--model", o->checkpoint, "depth.pt from `sfmlearner export`");
+  auto* ckpt = cmd->add_option("--checkpoint", o->checkpoint, "Or a training checkpoint (ckpt_<step>.pt or best.pt)");
+  ckpt->excludes(model);
   cmd->add_option("--predictions", o->predictions, "Or an [N,H,W] float32 .npy of depths, one per test line")
-      ->excludes(model);
+      ->excludes(model)
+      ->excludes(ckpt);
   cmd->add_option("--max-depth", o->protocol.max_depth, "Depth cap: 80 (upper half of Table 1) or 50")->capture_default_str();
   cmd->add_option("--min-depth", o->protocol.min_depth, "Minimum valid depth")->capture_default_str();
   cmd->add_option("--gt", *gt, "Ground-truth depth: vel-depth (velodyne x, the reference; default) or cam-z (the port)")
@@ -43,8 +46,12 @@ void add_eval_pose_command(CLI::App& app) {
                                               "mean-odometry baseline, chained-trajectory KITTI errors");
   cmd->add_option("--odometry-dir", o->odometry_dir, "Folder holding sequences/NN/ and poses/NN.txt")->required();
   cmd->add_option("--sequence", o->sequence, "Sequence")->capture_default_str();
-  auto* model = cmd->add_option("--checkpoint", o->checkpoint, "Training checkpoint of a model with --seq-length frames");
-  cmd->add_option("--predictions", o->predictions, "Or a folder of TUM snippet files (000000.txt, ...)")->excludes(model);
+  auto* model = cmd->add_option("--model", o->checkpoint, "pose.pt from `sfmlearner export`, taking --seq-length frames");
+  auto* ckpt = cmd->add_option("--checkpoint", o->checkpoint, "Or a training checkpoint of such a model");
+  ckpt->excludes(model);
+  cmd->add_option("--predictions", o->predictions, "Or a folder of TUM snippet files (000000.txt, ...)")
+      ->excludes(model)
+      ->excludes(ckpt);
   cmd->add_option("--seq-length", o->seq_length, "Frames per snippet")->capture_default_str();
   cmd->add_option("--write-gt-snippets", o->write_gt_snippets, "Write the ground-truth snippets (TUM format) here");
   cmd->add_option("--out", o->out_dir, "Write per_snippet.csv, pred_snippets/, trajectories and summary.md here");

@@ -2,6 +2,9 @@
 
 #include "models/dispnet.h"
 #include "models/posexpnet.h"
+#include "models/script.h"
+
+#include <sstream>
 
 namespace sfm::models {
 namespace {
@@ -134,6 +137,72 @@ TEST(Models, XavierInitialisationAndZeroBiases) {
   EXPECT_GT(w.abs().max().item<double>(), 0.9 * bound);
   EXPECT_EQ(params["cnv1.0.bias"].abs().max().item<float>(), 0.0f);
   EXPECT_EQ(params["disp1.bias"].abs().max().item<float>(), 0.0f);
+}
+
+// Perturbs every parameter and buffer so the comparison is not of a freshly
+// initialised network (zero biases, unit batch-norm statistics).
+template <typename Net>
+void randomise(Net& net) {
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(7);
+  for (auto& p : net->parameters()) p.add_(0.05 * torch::randn_like(p));
+  for (auto& b : net->buffers())
+    if (b.is_floating_point()) b.copy_(0.5 + torch::rand_like(b));
+}
+
+torch::jit::Module round_trip(torch::jit::Module m) {
+  std::stringstream ss;
+  m.save(ss);
+  return torch::jit::load(ss);
+}
+
+TEST(Script, DispNetMatchesEagerAtAnySizeAndAfterSaving) {
+  for (bool bn : {false, true}) {
+    for (Align align : {Align::Resize, Align::Crop}) {
+      DispNet net(DispNetOptions{0.25, bn, align});
+      randomise(net);
+      net->eval();
+      auto scripted = round_trip(script_dispnet(net));
+      for (auto hw : {std::pair<int64_t, int64_t>{128, 416}, {70, 90}}) {
+        torch::NoGradGuard no_grad;
+        const auto x = torch::rand({2, 3, hw.first, hw.second}) * 2 - 1;
+        const auto eager = net->forward(x).disparities[0];
+        const auto jit = scripted.forward({x}).toTensor();
+        ASSERT_EQ(jit.sizes(), eager.sizes());
+        EXPECT_LT((jit - eager).abs().max().item<double>(), 1e-5) << "bn " << bn << " size " << hw.first;
+        EXPECT_GT(eager.std().item<double>(), 1e-3);  // not a constant map
+      }
+    }
+  }
+}
+
+TEST(Script, PoseExpNetMatchesEagerPoseAndMask) {
+  for (bool bn : {false, true}) {
+    PoseExpNetOptions o;
+    o.num_sources = 4;
+    o.width = 0.25;
+    o.batch_norm = bn;
+    PoseExpNet net(o);
+    randomise(net);
+    net->eval();
+    auto scripted = round_trip(script_posexpnet(net));
+    torch::NoGradGuard no_grad;
+    const auto tgt = torch::rand({2, 3, 128, 416}) * 2 - 1, src = torch::rand({2, 12, 128, 416}) * 2 - 1;
+    const auto eager = net->forward(tgt, src);
+    const auto pose = scripted.forward({tgt, src}).toTensor();
+    ASSERT_EQ(pose.sizes(), eager.pose.sizes());
+    EXPECT_LT((pose - eager.pose).abs().max().item<double>(), 1e-5);
+    const auto mask = scripted.get_method("explainability")({tgt, src}).toTensor();
+    const auto want = explainability_mask(eager.exp_logits[0]);
+    ASSERT_EQ(mask.sizes(), want.sizes());
+    EXPECT_LT((mask - want).abs().max().item<double>(), 1e-5);
+  }
+  PoseExpNetOptions plain;
+  plain.explainability = false;
+  plain.width = 0.25;
+  PoseExpNet net(plain);
+  auto scripted = script_posexpnet(net);
+  EXPECT_FALSE(scripted.find_method("explainability").has_value());
 }
 
 }  // namespace

@@ -1,0 +1,194 @@
+#include "models/script.h"
+
+#include <cstdio>
+#include <string>
+
+namespace sfm::models {
+
+namespace nn = torch::nn;
+
+namespace {
+
+std::string num(double v) {
+  char b[64];
+  std::snprintf(b, sizeof(b), "%.17g", v);
+  std::string s = b;
+  if (s.find_first_of(".eEn") == std::string::npos) s += ".0";  // a float literal for TorchScript
+  return s;
+}
+
+template <size_t D>
+std::string ints(const torch::ExpandingArray<D>& a) {
+  std::string s = "[";
+  for (size_t i = 0; i < D; ++i) s += (i ? ", " : "") + std::to_string((*a)[i]);
+  return s + "]";
+}
+
+template <typename Padding>
+std::string pads(const Padding& p, const std::string& name) {
+  const auto* a = c10::get_if<torch::ExpandingArray<2>>(&p);
+  TORCH_CHECK(a != nullptr, "script: ", name, " uses a padding mode this exporter does not write");
+  return ints(*a);
+}
+
+// Writes TorchScript statements over weights it registers on the module.
+class Emitter {
+ public:
+  explicit Emitter(torch::jit::Module& module) : m_(module) {}
+
+  // `out = layer(in)` for a Conv2d, ConvTranspose2d, BatchNorm2d or ReLU, or a
+  // Sequential of them; `name` is the eager module's name (dots allowed).
+  void layer(const std::string& name, const std::shared_ptr<nn::Module>& mod, const std::string& in,
+             const std::string& out) {
+    const std::string id = ident(name);
+    if (auto* seq = mod->as<nn::Sequential>()) {
+      std::string x = in;
+      size_t i = 0;
+      for (const auto& child : seq->children()) {
+        layer(name + "." + std::to_string(i++), child, x, out);
+        x = out;
+      }
+    } else if (auto* c = mod->as<nn::Conv2d>()) {
+      const auto& o = c->options;
+      line(out + " = torch.conv2d(" + in + ", " + param(id + "_weight", c->weight) + ", " + param(id + "_bias", c->bias) +
+           ", " + ints(o.stride()) + ", " + pads(o.padding(), name) + ", " + ints(o.dilation()) + ", " + std::to_string(o.groups()) +
+           ")");
+    } else if (auto* d = mod->as<nn::ConvTranspose2d>()) {
+      const auto& o = d->options;
+      line(out + " = torch.conv_transpose2d(" + in + ", " + param(id + "_weight", d->weight) + ", " +
+           param(id + "_bias", d->bias) + ", " + ints(o.stride()) + ", " + pads(o.padding(), name) + ", " +
+           ints(o.output_padding()) + ", " + std::to_string(o.groups()) + ", " + ints(o.dilation()) + ")");
+    } else if (auto* bn = mod->as<nn::BatchNorm2d>()) {
+      const auto& o = bn->options;
+      line(out + " = torch.batch_norm(" + in + ", " + param(id + "_weight", bn->weight) + ", " +
+           param(id + "_bias", bn->bias) + ", " + param(id + "_running_mean", bn->running_mean, true) + ", " +
+           param(id + "_running_var", bn->running_var, true) + ", False, " + num(o.momentum().value_or(0.1)) + ", " +
+           num(o.eps()) + ", False)");
+    } else if (mod->as<nn::ReLU>()) {
+      line(out + " = torch.relu(" + in + ")");
+    } else {
+      TORCH_CHECK(false, "script: no TorchScript form for module ", name, " (", mod->name(), ")");
+    }
+  }
+
+  void line(const std::string& s) { code_ += "    " + s + "\n"; }
+  void raw(const std::string& s) { code_ += s; }
+  const std::string& code() const { return code_; }
+
+ private:
+  static std::string ident(std::string s) {
+    for (char& c : s)
+      if (c == '.') c = '_';
+    return s;
+  }
+  std::string param(const std::string& id, const torch::Tensor& t, bool buffer = false) {
+    if (!t.defined()) return "None";
+    m_.register_parameter(id, t.detach().to(torch::kCPU).clone(), buffer);
+    return "self." + id;
+  }
+
+  torch::jit::Module& m_;
+  std::string code_;
+};
+
+// align(x, ref): models/blocks.cc align_to, written out.
+std::string align_method(Align align) {
+  std::string s =
+      "def align(self, x, ref):\n"
+      "    h = ref.size(2)\n"
+      "    w = ref.size(3)\n"
+      "    if x.size(2) == h and x.size(3) == w:\n"
+      "        return x\n";
+  if (align == Align::Crop) {
+    s +=
+        "    if x.size(2) >= h and x.size(3) >= w:\n"
+        "        return x[:, :, :h, :w]\n";
+  }
+  s += "    return torch.upsample_nearest2d(x, [h, w], None, None)\n\n";
+  return s;
+}
+
+std::shared_ptr<nn::Module> child(nn::Module& m, const std::string& name) { return m.named_children()[name]; }
+
+}  // namespace
+
+torch::jit::Module script_dispnet(DispNet& net) {
+  torch::NoGradGuard no_grad;
+  torch::jit::Module m("sfmlearner.DispNet");
+  Emitter e(m);
+  e.raw(align_method(net->options.align));
+  e.raw("def forward(self, image):\n");
+  e.line("s0 = image");
+  e.line("x = image");
+  for (int i = 1; i <= 7; ++i) {
+    const std::string n = "cnv" + std::to_string(i);
+    e.layer(n, child(*net, n), "x", "x");
+    e.layer(n + "b", child(*net, n + "b"), "x", "x");
+    if (i < 7) e.line("s" + std::to_string(i) + " = x");
+  }
+  bool have_disp = false;
+  for (int level = 7; level >= 1; --level) {
+    const std::string l = std::to_string(level), skip = "s" + std::to_string(level - 1);
+    e.layer("upcnv" + l, child(*net, "upcnv" + l), "x", "up");
+    e.line("up = self.align(up, " + skip + ")");
+    std::string parts = "up";
+    if (level >= 2) parts += ", " + skip;
+    if (have_disp) {
+      e.line("up_disp = torch.upsample_bilinear2d(disp, [2 * disp.size(2), 2 * disp.size(3)], False, 2.0, 2.0)");
+      e.line("up_disp = self.align(up_disp, " + skip + ")");
+      parts += ", up_disp";
+    }
+    e.line("x = torch.cat([" + parts + "], 1)");
+    e.layer("icnv" + l, child(*net, "icnv" + l), "x", "x");
+    if (level <= 4) {
+      e.layer("disp" + l, child(*net, "disp" + l), "x", "d");
+      e.line("disp = 10.0 * torch.sigmoid(d) + 0.01");
+      have_disp = true;
+    }
+  }
+  e.line("return disp");
+  m.define(e.code());
+  m.eval();
+  return m;
+}
+
+torch::jit::Module script_posexpnet(PoseExpNet& net) {
+  torch::NoGradGuard no_grad;
+  const auto& o = net->options;
+  const std::string n = std::to_string(o.num_sources);
+  torch::jit::Module m("sfmlearner.PoseExpNet");
+  Emitter e(m);
+  e.raw(align_method(o.align));
+  // encode: the input and conv1 .. conv7 features.
+  e.raw("def encode(self, target, sources):\n");
+  e.line("x = torch.cat([target, sources], 1)");
+  e.line("f0 = x");
+  for (int i = 1; i <= 7; ++i) {
+    e.layer("conv" + std::to_string(i), child(*net, "conv" + std::to_string(i)), "x", "x");
+    e.line("f" + std::to_string(i) + " = x");
+  }
+  e.line("return [f0, f1, f2, f3, f4, f5, f6, f7]");
+  e.raw("\ndef forward(self, target, sources):\n");
+  e.line("f = self.encode(target, sources)");
+  e.layer("pose_pred", child(*net, "pose_pred"), "f[7]", "p");
+  e.line("return 0.01 * p.mean([2, 3]).reshape([-1, " + n + ", 6])");
+  if (o.explainability) {
+    e.raw("\ndef explainability(self, target, sources):\n");
+    e.line("f = self.encode(target, sources)");
+    e.line("m = f[5]");
+    for (int j = 0; j < 5; ++j) {
+      const std::string l = std::to_string(5 - j);
+      e.layer("upcnv" + l, child(*net, "upcnv" + l), "m", "m");
+      e.line("m = self.align(m, f[" + std::to_string(4 - j) + "])");
+    }
+    e.layer("mask1", child(*net, "mask1"), "m", "logits");
+    e.line("b = logits.size(0)");
+    e.line("return torch.softmax(logits.reshape([b, " + n +
+           ", 2, logits.size(2), logits.size(3)]), 2).select(2, 1)");
+  }
+  m.define(e.code());
+  m.eval();
+  return m;
+}
+
+}  // namespace sfm::models
