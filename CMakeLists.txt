@@ -55,6 +55,33 @@ if(SFM_BUILD_APP)
   add_subdirectory(tools)
 endif()
 
+# cmake --install: libraries, headers, the executable, configs and a CMake
+# package, so another project's find_package(sfmlearner) +
+# target_link_libraries(app sfmlearner::sfmlearner) works.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+set(SFM_INSTALL_TARGETS sfm_geometry sfm_models sfm_losses)
+if(SFM_BUILD_APP)
+  list(APPEND SFM_INSTALL_TARGETS sfmlearner)
+  install(TARGETS sfmlearner_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(DIRECTORY configs/ DESTINATION ${CMAKE_INSTALL_DATADIR}/sfmlearner/configs)
+endif()
+install(TARGETS ${SFM_INSTALL_TARGETS} EXPORT sfmlearnerTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+foreach(dir geometry models losses sfmlearner)
+  install(DIRECTORY ${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/${dir} FILES_MATCHING PATTERN "*.h")
+endforeach()
+set(SFM_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/sfmlearner)
+install(EXPORT sfmlearnerTargets NAMESPACE sfmlearner:: DESTINATION ${SFM_CMAKE_DIR})
+configure_package_config_file(cmake/sfmlearnerConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/sfmlearnerConfig.cmake
+                              INSTALL_DESTINATION ${SFM_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/sfmlearnerConfigVersion.cmake
+                                 COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/sfmlearnerConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/sfmlearnerConfigVersion.cmake
+        DESTINATION ${SFM_CMAKE_DIR})
+
 if(SFM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

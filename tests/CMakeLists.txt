@@ -14,6 +14,7 @@ function(sfm_test name)
   target_compile_definitions(${name} PRIVATE
     SFM_SHARED_DIR="${SFM_SHARED_DIR}"
     SFM_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    SFM_BINARY_DIR="${PROJECT_BINARY_DIR}"
     $<$<TARGET_EXISTS:sfmlearner_cli>:SFM_CLI="$<TARGET_FILE:sfmlearner_cli>">)
   sfm_target_defaults(${name})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
@@ -37,4 +38,5 @@ if(SFM_BUILD_APP)
   sfm_test(demo_cli_test LIBS sfmlearner SOURCES tools/demo_cli_test.cc)
   sfm_test(train_cli_test LIBS sfmlearner SOURCES tools/train_cli_test.cc)
   sfm_test(export_infer_test LIBS sfmlearner SOURCES tools/export_infer_test.cc)
+  sfm_test(install_test LIBS sfmlearner SOURCES tools/install_test.cc)
 endif()
