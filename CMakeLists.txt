@@ -51,6 +51,9 @@ if(SFM_BUILD_APP)
   find_package(yaml-cpp REQUIRED)
   find_package(spdlog REQUIRED)
   find_package(CLI11 CONFIG QUIET)  # header-only; Debian's libcli11-dev
+  # libmatio (Debian's libmatio-dev) reads Make3D's MATLAB laser files.
+  find_library(SFM_MATIO_LIB matio REQUIRED)
+  find_path(SFM_MATIO_INCLUDE matio.h REQUIRED)
   add_subdirectory(sfmlearner)
   add_subdirectory(tools)
 endif()

@@ -9,9 +9,11 @@ add_library(sfmlearner
   export.cc
   infer.cc
   kitti.cc
+  make3d.cc
   npy.cc
   parallel.cc
   predictor.cc
+  report.cc
   prepare.cc
   synth.cc
   tensorboard.cc
@@ -24,6 +26,6 @@ target_include_directories(sfmlearner PUBLIC
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(sfmlearner
   PUBLIC sfm_geometry sfm_models sfm_losses ${OpenCV_LIBS} Eigen3::Eigen
-  PRIVATE yaml-cpp spdlog::spdlog)
+  PRIVATE yaml-cpp spdlog::spdlog ${SFM_MATIO_LIB})
 target_include_directories(sfmlearner SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 sfm_target_defaults(sfmlearner)

@@ -36,7 +36,7 @@ double median(std::vector<double> v) {
 
 bool depth_metrics(const cv::Mat& gt, const cv::Mat& pred_in, const DepthEvalOptions& o, DepthMetrics& m) {
   if (gt.size() != pred_in.size()) throw Error("depth_metrics: prediction and ground truth differ in size");
-  const cv::Rect crop = eigen_crop(gt.rows, gt.cols);
+  const cv::Rect crop = o.eigen_crop ? eigen_crop(gt.rows, gt.cols) : cv::Rect(0, 0, gt.cols, gt.rows);
   std::vector<double> g, p;
   for (int y = crop.y; y < crop.y + crop.height; ++y) {
     const float* gr = gt.ptr<float>(y);

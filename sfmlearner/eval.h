@@ -27,6 +27,7 @@ struct DepthEvalOptions {
   // clamp to [min_depth, max_depth]. The TensorFlow reference clamps first.
   bool clamp_before_scale = false;
   bool median_scaling = true;
+  bool eigen_crop = true;  // false: every pixel (Make3D crops before scoring)
 };
 
 // The Eigen crop for an image of height x width: rows [0.40810811 H, 0.99189189 H),

@@ -12,6 +12,8 @@
 
 #include <unistd.h>
 
+#include <nlohmann/json.hpp>
+
 #include "sfmlearner/error.h"
 #include "sfmlearner/kitti.h"
 #include "sfmlearner/npy.h"
@@ -31,6 +33,11 @@ void add(DepthMetrics& sum, const DepthMetrics& m) {
 
 void divide(DepthMetrics& m, double n) {
   m.abs_rel /= n, m.sq_rel /= n, m.rmse /= n, m.rmse_log /= n, m.a1 /= n, m.a2 /= n, m.a3 /= n;
+}
+
+nlohmann::json depth_metrics_json(const DepthMetrics& m) {
+  return {{"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
+          {"a1", m.a1},           {"a2", m.a2},         {"a3", m.a3}};
 }
 
 void progress(const char* what, size_t i, size_t n) {
@@ -159,6 +166,13 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
     std::string tex = metrics_row_latex(o.name + cap, r.mean);
     if (r.has_baseline) tex += metrics_row_latex(std::string("train set mean") + cap, r.baseline);
     write_file_atomic((out / "summary.tex").string(), tex);
+    nlohmann::json j{{"table", "depth"},
+                     {"name", o.name},
+                     {"max_depth", o.protocol.max_depth},
+                     {"images", r.images},
+                     {"metrics", depth_metrics_json(r.mean)}};
+    if (r.has_baseline) j["baseline"] = depth_metrics_json(r.baseline);
+    write_file_atomic((out / "summary.json").string(), j.dump(2) + "\n");
   }
   return r;
 }
@@ -305,6 +319,21 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
     write_file_atomic((out / "trajectory_kitti.txt").string(), kitti_traj);
     write_file_atomic((out / "trajectory_tum.txt").string(), tum_lines(traj, all_times));
     write_file_atomic((out / "summary.md").string(), r.table_markdown);
+    nlohmann::json j{{"table", "pose"},
+                     {"name", o.name},
+                     {"sequence", o.sequence},
+                     {"seq_length", o.seq_length},
+                     {"snippets", r.snippets},
+                     {"ate_mean", r.ate.mean},
+                     {"ate_std", r.ate.std},
+                     {"mean_odometry_mean", r.mean_odometry.mean},
+                     {"mean_odometry_std", r.mean_odometry.std}};
+    if (r.has_odometry) {
+      j["t_err_percent"] = r.odometry.t_err_percent;
+      j["r_err_deg_per_100m"] = r.odometry.r_err_deg_per_100m;
+      j["trajectory_ate"] = r.odometry.ate_rmse;
+    }
+    write_file_atomic((out / "summary.json").string(), j.dump(2) + "\n");
   }
   return r;
 }

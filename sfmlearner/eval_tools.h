@@ -40,6 +40,7 @@ struct EvalPoseOptions {
   std::string out_dir;
   std::string write_gt_snippets; // write the ground-truth snippets (TUM) here
   int seq_length = 5;
+  std::string name = "ours";
 };
 
 struct EvalPoseResult {

@@ -1,5 +1,8 @@
 // sfmlearner eval-depth / eval-pose: the paper's Table 1 and Table 3 protocols.
 #include "sfmlearner/eval_tools.h"
+#include "sfmlearner/make3d.h"
+#include "sfmlearner/report.h"
+#include "sfmlearner/text_io.h"
 #include "tools/commands.h"
 
 namespace sfm::tools {
@@ -54,7 +57,9 @@ void add_eval_pose_command(CLI::App& app) {
       ->excludes(ckpt);
   cmd->add_option("--seq-length", o->seq_length, "Frames per snippet")->capture_default_str();
   cmd->add_option("--write-gt-snippets", o->write_gt_snippets, "Write the ground-truth snippets (TUM format) here");
-  cmd->add_option("--out", o->out_dir, "Write per_snippet.csv, pred_snippets/, trajectories and summary.md here");
+  cmd->add_option("--out", o->out_dir,
+                  "Write per_snippet.csv, pred_snippets/, trajectories, summary.md and summary.json here");
+  cmd->add_option("--name", o->name, "Row name in the table")->capture_default_str();
   cmd->callback([o] {
     const auto r = eval::run_eval_pose(*o);
     if (o->checkpoint.empty() && o->predictions.empty()) {
@@ -63,6 +68,49 @@ void add_eval_pose_command(CLI::App& app) {
       return;
     }
     std::printf("%s", r.table_markdown.c_str());
+  });
+}
+
+void add_eval_make3d_command(CLI::App& app) {
+  auto o = std::make_shared<eval::EvalMake3dOptions>();
+  auto* cmd = app.add_subcommand("eval-make3d", "Depth on Make3D (Table 2): central crop, laser depth < 70 m, "
+                                                "median scaling, four metrics");
+  cmd->add_option("--make3d-dir", o->make3d_dir, "Folder holding Test134/img-*.jpg and Gridlaserdata/depth_sph_corr-*.mat")
+      ->required();
+  auto* model = cmd->add_option("--model", o->model, "depth.pt from `sfmlearner export`");
+  auto* ckpt = cmd->add_option("--checkpoint", o->model, "Or a training checkpoint");
+  ckpt->excludes(model);
+  cmd->add_option("--predictions", o->predictions,
+                  "Or an [N,H,W] float32 .npy of depths for the cropped images, sorted by image name")
+      ->excludes(model)
+      ->excludes(ckpt);
+  cmd->add_option("--max-depth", o->max_depth, "Errors only where the laser depth is below this")->capture_default_str();
+  cmd->add_option("--out", o->out_dir, "Write per_image.csv, summary.md and summary.json here");
+  cmd->add_option("--name", o->name, "Row name in the table")->capture_default_str();
+  cmd->callback([o] {
+    const auto r = eval::run_eval_make3d(*o);
+    std::printf("%lld images\n%s", static_cast<long long>(r.images), r.table_markdown.c_str());
+  });
+}
+
+void add_report_command(CLI::App& app) {
+  struct Args {
+    std::vector<std::string> files;
+    std::string out, latex;
+  };
+  auto a = std::make_shared<Args>();
+  auto* cmd = app.add_subcommand("report", "Tables 1, 2 and 3 in the paper's layout from eval summaries, with the "
+                                           "paper's published rows alongside (marked published)");
+  cmd->add_option("summaries", a->files, "summary.json files written by eval-depth, eval-make3d and eval-pose --out")
+      ->required()
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--out", a->out, "Also write the Markdown here");
+  cmd->add_option("--latex", a->latex, "Also write the LaTeX rows here");
+  cmd->callback([a] {
+    const auto r = make_report(a->files);
+    std::printf("%s", r.markdown.c_str());
+    if (!a->out.empty()) write_file_atomic(a->out, r.markdown);
+    if (!a->latex.empty()) write_file_atomic(a->latex, r.latex);
   });
 }
 

@@ -13,6 +13,8 @@ void add_train_command(CLI::App& app);
 void add_synth_command(CLI::App& app);
 void add_eval_depth_command(CLI::App& app);
 void add_eval_pose_command(CLI::App& app);
+void add_eval_make3d_command(CLI::App& app);
+void add_report_command(CLI::App& app);
 void add_export_command(CLI::App& app);
 void add_infer_command(CLI::App& app);
 

@@ -57,6 +57,8 @@ int main(int argc, char** argv) {
   sfm::tools::add_synth_command(app);
   sfm::tools::add_eval_depth_command(app);
   sfm::tools::add_eval_pose_command(app);
+  sfm::tools::add_eval_make3d_command(app);
+  sfm::tools::add_report_command(app);
   sfm::tools::add_export_command(app);
   sfm::tools::add_infer_command(app);
   sfm::tools::add_smoke_command(app);
