@@ -1,4 +1,6 @@
 #include "losses/loss.h"
+#include "geometry/transforms.h"
+#include "geometry/warp.h"
 
 #include <gtest/gtest.h>
 
@@ -218,6 +220,71 @@ TEST(SfmLoss, GradientsFlowToDepthAndPose) {
   for (int k = 0; k < 4; ++k) EXPECT_GT(disp[k].grad().abs().sum().item<double>(), 0.0) << "scale " << k;
   EXPECT_GT(pose.grad().abs().sum().item<double>(), 0.0);
   EXPECT_TRUE(torch::isfinite(pose.grad()).all().item<bool>());
+}
+
+// The paper's objective written the plain way (one source at a time, each
+// scale resized on its own, the reference's mask and regulariser), against
+// which the batched sfm_loss (all sources warped in one call per scale) must
+// agree in value and in every gradient.
+Tensor straightforward_loss(const Tensor& target, const Tensor& sources, const Tensor& K,
+                            const std::vector<Tensor>& disp, const Tensor& pose, const std::vector<Tensor>& logits,
+                            double smooth_weight, double exp_weight) {
+  namespace F = torch::nn::functional;
+  const int64_t n = sources.size(1);
+  Tensor total = torch::zeros({}, target.options());
+  for (int64_t s = 0; s < 4; ++s) {
+    const int64_t h = disp[s].size(2), w = disp[s].size(3);
+    auto area = [&](const Tensor& x) {
+      return F::interpolate(x, F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kArea));
+    };
+    const Tensor tgt = area(target);
+    const Tensor Ks = geometry::intrinsics_at_scale(K, s);
+    for (int64_t i = 0; i < n; ++i) {
+      const Tensor src = area(sources.select(1, i));
+      const Tensor T = geometry::pose_vec_to_mat(pose.select(1, i));
+      const auto warp = geometry::inverse_warp(src, 1.0 / disp[s], T, Ks);
+      Tensor err = (warp.warped - tgt).abs().mean(1, true);
+      const Tensor l = logits[s].narrow(1, 2 * i, 2);
+      err = err * torch::softmax(l, 1).narrow(1, 1, 1);
+      total = total + err.mean();
+      total = total - exp_weight * torch::log_softmax(l, 1).narrow(1, 1, 1).mean();
+    }
+    total = total + smooth_weight / std::pow(2.0, s) * second_order_smoothness(disp[s]);
+  }
+  return total;
+}
+
+TEST(SfmLoss, BatchedLossAndGradientsEqualTheStraightforwardOnes) {
+  torch::manual_seed(11);
+  const int64_t b = 2, n = 4, H = 32, W = 64;
+  const auto target = torch::rand({b, 3, H, W}, torch::kDouble) * 2 - 1;
+  const auto sources = torch::rand({b, n, 3, H, W}, torch::kDouble) * 2 - 1;
+  const auto K = make_K(b, 40, 32, 16);
+  std::vector<Tensor> d1, d2, l1, l2;
+  for (int64_t s = 0; s < 4; ++s) {
+    const auto d = 0.2 + torch::rand({b, 1, H >> s, W >> s}, torch::kDouble);
+    const auto l = torch::randn({b, 2 * n, H >> s, W >> s}, torch::kDouble);
+    d1.push_back(d.clone().requires_grad_(true));
+    d2.push_back(d.clone().requires_grad_(true));
+    l1.push_back(l.clone().requires_grad_(true));
+    l2.push_back(l.clone().requires_grad_(true));
+  }
+  const auto p = 0.05 * torch::randn({b, n, 6}, torch::kDouble);
+  auto p1 = p.clone().requires_grad_(true), p2 = p.clone().requires_grad_(true);
+  LossOptions o;
+  o.smooth_weight = 0.5;
+  o.exp_weight = 0.2;
+  const auto fast = sfm_loss(target, sources, K, d1, p1, l1, o).total;
+  const auto plain = straightforward_loss(target, sources, K, d2, p2, l2, 0.5, 0.2);
+  EXPECT_NEAR(fast.item<double>(), plain.item<double>(), 1e-10);
+  fast.backward();
+  plain.backward();
+  auto close = [](const Tensor& a, const Tensor& b) { return (a - b).abs().max().item<double>(); };
+  EXPECT_LT(close(p1.grad(), p2.grad()), 1e-10);
+  for (int64_t s = 0; s < 4; ++s) {
+    EXPECT_LT(close(d1[s].grad(), d2[s].grad()), 1e-10) << "disparity, scale " << s;
+    EXPECT_LT(close(l1[s].grad(), l2[s].grad()), 1e-10) << "mask logits, scale " << s;
+  }
 }
 
 TEST(SfmLoss, ShapeErrors) {
