@@ -68,9 +68,12 @@ Tensor ssim_distance(const Tensor& x, const Tensor& y) {
 }
 
 Tensor photometric_error(const Tensor& warped, const Tensor& target, double ssim_weight) {
-  auto err = (warped - target).abs();
-  if (ssim_weight > 0) err = ssim_weight * ssim_distance(warped, target) + (1 - ssim_weight) * err;
-  return err.mean(1, true);
+  if (ssim_weight <= 0) return (warped - target).abs().mean(1, true);  // the reference: L1 on [-1, 1]
+  // SSIM's constants (0.01^2, 0.03^2) assume intensities in [0, 1], as in
+  // monodepth2; on [-1, 1] mid-grey means sit near 0 and its luminance term
+  // becomes unstable. Both terms are taken on [0, 1].
+  const auto w = (warped + 1) * 0.5, t = (target + 1) * 0.5;
+  return (ssim_weight * ssim_distance(w, t) + (1 - ssim_weight) * (w - t).abs()).mean(1, true);
 }
 
 Tensor explainability_regulariser(const Tensor& logits) {

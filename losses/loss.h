@@ -19,7 +19,7 @@ struct LossOptions {
   int64_t num_scales = 4;
   double smooth_weight = 0.5;  // lambda_s, divided by 2^s per scale
   double exp_weight = 0.2;     // lambda_e, used when explainability logits are given
-  double ssim_weight = 0.0;    // 0: plain L1 (reference); 0.85: 0.85 (1-SSIM)/2 + 0.15 L1
+  double ssim_weight = 0.0;    // 0: plain L1 on [-1,1] (reference); 0.85: 0.85 (1-SSIM)/2 + 0.15 L1, both on [0,1]
   bool min_reprojection = false;  // per-pixel minimum over sources instead of the sum
   bool automask = false;          // drop pixels the unwarped source already explains better
   Smoothness smoothness = Smoothness::SecondOrder;

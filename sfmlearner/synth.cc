@@ -340,12 +340,27 @@ Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
   };
 
   for (int side : {-1, 1}) {
-    // Buildings with gaps; trees, poles, walls in the gaps; parked cars along the kerb.
+    // Buildings with gaps; trees, poles, walls in the gaps; parked cars along
+    // the kerb. The street changes character every 30..90 m (a district: how
+    // far back and how tall the buildings stand, how many there are), so the
+    // depth layout of a view is not the same along a drive or across drives.
+    struct District {
+      double until, setback_lo, setback_hi, p_building, height_hi;
+    } district{};
+    auto new_district = [&](double from) {
+      const double kind = u(rng);
+      if (kind < 0.45) district = {from + uni(30, 90), 9.5, 13.0, 0.8, 18};         // a street of buildings
+      else if (kind < 0.8) district = {from + uni(30, 90), 14.0, 28.0, 0.6, 24};    // set back, larger
+      else district = {from + uni(30, 90), 30.0, 45.0, 0.35, 30};                  // open ground, far blocks
+    };
     double s = s_lo + uni(0, 6);
+    new_district(s - uni(0, 40));
     while (s < s_hi) {
+      if (s > district.until) new_district(s);
       const double len = uni(8, 22);
-      if (u(rng) < 0.75) {
-        const double depth = uni(6, 12), height = uni(6, 18), setback = uni(9.5, 13);
+      if (u(rng) < district.p_building) {
+        const double depth = uni(6, 12), height = uni(6, district.height_hi),
+                     setback = uni(district.setback_lo, district.setback_hi);
         place(s + len / 2, side * (setback + depth / 2), Vector3d(len, height, depth), 0, kBuilding,
               random_color(rng, 0.35, 0.75, 0.25));
       } else {
@@ -463,7 +478,7 @@ Vector3d ground_albedo(const GroundHit& g, double footprint, uint32_t seed) {
   const double a = std::abs(g.lateral);
   if (a < kRoadHalfWidth) {
     const double n = fbm(g.arc, g.lateral, 1.5, 7, footprint, seed + 11);
-    Vector3d c = Vector3d::Constant(std::clamp(0.28 + 0.5 * (n - 0.5), 0.05, 0.6));
+    Vector3d c = Vector3d::Constant(std::clamp(0.28 + 1.2 * (n - 0.5), 0.05, 0.6));
     // Dashed centre line, solid edge lines.
     const double dash = band(g.lateral, 0.075, footprint) * pulse(g.arc, 6.0, 0.5, footprint);
     const double edge = band(a - (kRoadHalfWidth - 0.25), 0.1, footprint);
@@ -476,7 +491,7 @@ Vector3d ground_albedo(const GroundHit& g, double footprint, uint32_t seed) {
     return Vector3d(0.5, 0.48, 0.45) * (0.6 + 0.25 * tiles + 0.3 * n);
   }
   const double n = fbm(g.arc, g.lateral, 2.0, 7, footprint, seed + 37);
-  return Vector3d(0.22, 0.36, 0.14) * (0.55 + 0.9 * n);
+  return Vector3d(0.22, 0.36, 0.14) * (0.2 + 1.6 * n);
 }
 
 Vector3d box_albedo(const Box& b, const Hit& h, double footprint) {
@@ -486,7 +501,7 @@ Vector3d box_albedo(const Box& b, const Hit& h, double footprint) {
       if (h.face == 1) return b.color * (0.5 + 0.4 * n);  // roof
       const double win = pulse(h.u - 0.8, 3.0, 0.45, footprint) * pulse(h.v - 1.2, 3.4, 0.5, footprint) *
                          (h.v > 1.0 ? 1.0 : 0.0);
-      const Vector3d wall = b.color * (0.55 + 0.6 * n);
+      const Vector3d wall = b.color * (0.3 + 1.1 * n);
       return wall * (1 - win) + Vector3d(0.12, 0.15, 0.2) * (0.7 + 0.6 * n) * win;
     }
     case kCar:
@@ -500,7 +515,7 @@ Vector3d box_albedo(const Box& b, const Hit& h, double footprint) {
     case kCrown:
       return b.color * (0.35 + 1.1 * fbm(h.u, h.v, 0.7, 7, footprint, b.seed + 5));
     case kWall:
-      return b.color * (0.55 + 0.7 * n);
+      return b.color * (0.3 + 1.2 * n);
   }
   return b.color;
 }
