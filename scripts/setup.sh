@@ -21,6 +21,7 @@ PACKAGES=(
   nlohmann-json3-dev      # Cityscapes camera JSON, results.json
   libgtest-dev            # the test suite
   libmatio-dev            # Make3D .mat files
+  libgloo-dev             # c10d ProcessGroupGloo headers (data-parallel training)
   python3-torch python3-numpy  # cross-check tests only (TorchScript parity); never used at run time
 )
 

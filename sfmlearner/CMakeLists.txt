@@ -3,6 +3,7 @@ add_library(sfmlearner
   config.cc
   dataset.cc
   demo.cc
+  distributed.cc
   error.cc
   eval.cc
   eval_tools.cc

@@ -74,6 +74,8 @@ void visit(Config& c, Visitor& v) {
     v.field("checkpoint_every", c.train.checkpoint_every);
     v.field("keep_last", c.train.keep_last);
     v.field("threads", c.train.threads);
+    v.field("dist_backend", c.train.dist_backend);
+    v.field("dist_timeout_s", c.train.dist_timeout_s);
   });
 }
 
@@ -251,6 +253,9 @@ void Config::validate(const std::string& o) const {
   require(train.checkpoint_every >= 1, o, "train.checkpoint_every", train.checkpoint_every, "expected >= 1");
   require(train.keep_last >= 1, o, "train.keep_last", train.keep_last, "expected >= 1");
   require(train.threads >= 0, o, "train.threads", train.threads, "expected >= 0");
+  require(one_of(train.dist_backend, {"auto", "gloo", "nccl"}), o, "train.dist_backend", train.dist_backend,
+          "expected auto, gloo or nccl");
+  require(train.dist_timeout_s > 0, o, "train.dist_timeout_s", train.dist_timeout_s, "expected > 0");
 }
 
 models::DispNetOptions Config::dispnet_options() const {

@@ -72,6 +72,8 @@ struct TrainConfig {
   int64_t checkpoint_every = 5000;
   int64_t keep_last = 3;           // periodic checkpoints kept (best.pt is kept apart)
   int64_t threads = 0;             // intra-op CPU threads (0: LibTorch default)
+  std::string dist_backend = "auto";  // data-parallel jobs: auto (gloo on CPU, nccl on CUDA) | gloo | nccl
+  double dist_timeout_s = 300;     // a rank missing, dead or hung this long stops the others
 };
 
 struct Config {

@@ -1,5 +1,7 @@
 #include "sfmlearner/trainer.h"
 
+#include "sfmlearner/distributed.h"
+
 #include <ATen/core/Generator.h>
 #include <ATen/CPUGeneratorImpl.h>
 #include <opencv2/core.hpp>
@@ -553,6 +555,29 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options, 
   }
   if (setup) setup(trainer);
 
+  // A data-parallel job: rank 0's weights everywhere, gradients averaged every
+  // step; each rank reads its shard of every epoch (the loader), so ranks x
+  // batch_size snippets make one global batch.
+  std::unique_ptr<ProcessGroup> group;
+  if (options.world_size > 1) {
+    DistEnv env = options.dist;
+    env.rank = options.rank;
+    env.world_size = options.world_size;
+    group = std::make_unique<ProcessGroup>(
+        env, device, config.train.dist_backend,
+        std::chrono::milliseconds(static_cast<int64_t>(config.train.dist_timeout_s * 1000)));
+    std::vector<torch::Tensor> state;
+    for (auto& p : trainer.parameters()) state.push_back(p.data());
+    for (auto& b : trainer.disp_net()->buffers()) state.push_back(b);
+    for (auto& b : trainer.pose_net()->buffers()) state.push_back(b);
+    group->broadcast(state);
+    trainer.gradient_hook = [g = group.get()](std::vector<torch::Tensor>& grads) { g->allreduce_mean(grads); };
+    if (options.is_main_rank) {
+      spdlog::info("data-parallel: {} ranks over {} ({}:{})", options.world_size, group->backend(), env.master_addr,
+                   env.master_port);
+    }
+  }
+
   LoaderOptions lo;
   lo.batch_size = config.optim.batch_size;
   lo.seed = config.train.seed;
@@ -585,6 +610,7 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options, 
     for (auto& h : hooks) h->after_step(trainer, r, batch);
   }
   for (auto& h : hooks) h->after_train(trainer);
+  if (group) group->barrier();  // rank 0's last checkpoint is written before any rank reports success
   summary.end_step = trainer.step();
   summary.skipped_samples = loader.skipped();
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -15,6 +15,7 @@
 #include "models/dispnet.h"
 #include "models/posexpnet.h"
 #include "sfmlearner/config.h"
+#include "sfmlearner/distributed.h"
 #include "sfmlearner/dataset.h"
 
 namespace sfm {
@@ -99,6 +100,7 @@ struct TrainRunOptions {
   bool is_main_rank = true;     // only the main rank writes logs and checkpoints
   int rank = 0;
   int world_size = 1;
+  DistEnv dist;                 // MASTER_ADDR / MASTER_PORT when world_size > 1
 };
 
 struct TrainSummary {

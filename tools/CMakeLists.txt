@@ -5,6 +5,7 @@ add_executable(sfmlearner_cli
   cmd_eval.cc
   cmd_export.cc
   cmd_infer.cc
+  cmd_launch.cc
   cmd_prepare.cc
   cmd_smoke.cc
   cmd_synth.cc

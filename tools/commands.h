@@ -17,5 +17,6 @@ void add_eval_make3d_command(CLI::App& app);
 void add_report_command(CLI::App& app);
 void add_export_command(CLI::App& app);
 void add_infer_command(CLI::App& app);
+void add_launch_command(CLI::App& app);
 
 }  // namespace sfm::tools

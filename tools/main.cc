@@ -61,6 +61,7 @@ int main(int argc, char** argv) {
   sfm::tools::add_report_command(app);
   sfm::tools::add_export_command(app);
   sfm::tools::add_infer_command(app);
+  sfm::tools::add_launch_command(app);
   sfm::tools::add_smoke_command(app);
 
   try {
