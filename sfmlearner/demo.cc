@@ -11,6 +11,7 @@
 #include "sfmlearner/config.h"
 #include "sfmlearner/error.h"
 #include "sfmlearner/eval_tools.h"
+#include "sfmlearner/export.h"
 #include "sfmlearner/kitti.h"
 #include "sfmlearner/predictor.h"
 #include "sfmlearner/prepare.h"
@@ -168,8 +169,12 @@ DemoResult run_demo(const DemoOptions& o) {
                     (pictures / "trajectory.png").string());
   }
 
+  // TorchScript models for C++ and Python users; the pictures come from the exported depth model.
+  const auto exported = export_checkpoint(ckpt, (root / "models").string());
+  spdlog::info("demo: exported {} and {}", exported.depth_model, exported.pose_model);
+
   // Pictures: input, predicted disparity, ground-truth depth for four test frames.
-  DepthPredictor predictor(ckpt);
+  DepthPredictor predictor(exported.depth_model);
   for (int f : {6, o.test_frames / 3, o.test_frames / 2, o.test_frames - 6}) {
     const fs::path img_path = world / frame_line(kTestDrive, f);
     const cv::Mat img = cv::imread(img_path.string(), cv::IMREAD_COLOR);
@@ -213,10 +218,12 @@ DemoResult run_demo(const DemoOptions& o) {
   std::snprintf(b, sizeof(b),
                 "\nTraining: steps %lld..%lld, total loss %.4f -> %.4f, photometric %.4f -> %.4f\n"
                 "Floors: depth abs_rel <= 0.6 x baseline and a1 above it: %s; pose ATE <= 0.7 x mean odometry: %s\n"
+                "Models (TorchScript): %s, %s\n"
                 "Demo time %.1f s. Everything is in %s\n",
                 static_cast<long long>(ts.start_step), static_cast<long long>(ts.end_step), ts.first_total,
                 ts.last_total, ts.first_photometric, ts.last_photometric, depth_floor ? "met" : "NOT met",
-                pose_model ? (pose_floor ? "met" : "NOT met") : "n/a (3-frame model)", seconds, root.c_str());
+                pose_model ? (pose_floor ? "met" : "NOT met") : "n/a (3-frame model)", exported.depth_model.c_str(),
+                exported.pose_model.c_str(), seconds, root.c_str());
   table += b;
 
   nlohmann::json j;
@@ -242,6 +249,7 @@ DemoResult run_demo(const DemoOptions& o) {
                    {"last_photometric", ts.last_photometric}};
   j["floors"] = {{"depth", depth_floor}, {"pose", pose_floor}};
   j["seconds"] = seconds;
+  j["models"] = {{"depth", exported.depth_model}, {"pose", exported.pose_model}};
   j["published_kitti"] = {{"paper_abs_rel", 0.208}, {"paper_a1", 0.678}, {"paper_ate_09", 0.021}, {"paper_ate_10", 0.020}};
   DemoResult r;
   r.seconds = seconds;

@@ -41,7 +41,7 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   EXPECT_EQ(j["pose"]["snippets"].get<int>(), 16);
   EXPECT_GT(j["pose"]["mean_odometry_ate_mean"].get<double>(), 0.0);
   for (const char* f : {"pictures/trajectory.png", "pictures/depth_006.png", "results.md", "eval_depth/per_image.csv",
-                        "eval_pose/per_snippet.csv", "run/config.yaml"}) {
+                        "eval_pose/per_snippet.csv", "run/config.yaml", "models/depth.pt", "models/pose.pt"}) {
     EXPECT_TRUE(fs::exists(dir / "demo" / f)) << f;
   }
   // A second run reuses the world and the finished training.
