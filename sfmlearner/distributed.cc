@@ -59,6 +59,7 @@ ProcessGroup::ProcessGroup(const DistEnv& env, const torch::Device& device, cons
 #ifdef USE_C10D_NCCL
     backend = device.is_cuda() ? "nccl" : "gloo";
 #else
+    (void)device;  // CPU-only LibTorch: Gloo whatever the device
     backend = "gloo";
 #endif
   }
