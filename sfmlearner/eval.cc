@@ -34,6 +34,15 @@ double median(std::vector<double> v) {
 }
 }  // namespace
 
+void add_metrics(DepthMetrics& sum, const DepthMetrics& m) {
+  sum.abs_rel += m.abs_rel, sum.sq_rel += m.sq_rel, sum.rmse += m.rmse, sum.rmse_log += m.rmse_log;
+  sum.a1 += m.a1, sum.a2 += m.a2, sum.a3 += m.a3, sum.pixels += m.pixels;
+}
+
+void divide_metrics(DepthMetrics& m, double n) {
+  m.abs_rel /= n, m.sq_rel /= n, m.rmse /= n, m.rmse_log /= n, m.a1 /= n, m.a2 /= n, m.a3 /= n;
+}
+
 bool depth_metrics(const cv::Mat& gt, const cv::Mat& pred_in, const DepthEvalOptions& o, DepthMetrics& m) {
   if (gt.size() != pred_in.size()) throw Error("depth_metrics: prediction and ground truth differ in size");
   const cv::Rect crop = o.eigen_crop ? eigen_crop(gt.rows, gt.cols) : cv::Rect(0, 0, gt.cols, gt.rows);

@@ -19,6 +19,10 @@ struct DepthMetrics {
   double scale = 1;  // the median-scaling factor applied
 };
 
+// Sums and means of per-image metrics (the protocols average over images).
+void add_metrics(DepthMetrics& sum, const DepthMetrics& m);
+void divide_metrics(DepthMetrics& m, double n);
+
 struct DepthEvalOptions {
   double min_depth = 1e-3;
   double max_depth = 80;

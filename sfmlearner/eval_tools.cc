@@ -26,15 +26,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-void add(DepthMetrics& sum, const DepthMetrics& m) {
-  sum.abs_rel += m.abs_rel, sum.sq_rel += m.sq_rel, sum.rmse += m.rmse, sum.rmse_log += m.rmse_log;
-  sum.a1 += m.a1, sum.a2 += m.a2, sum.a3 += m.a3, sum.pixels += m.pixels;
-}
-
-void divide(DepthMetrics& m, double n) {
-  m.abs_rel /= n, m.sq_rel /= n, m.rmse /= n, m.rmse_log /= n, m.a1 /= n, m.a2 /= n, m.a3 /= n;
-}
-
 nlohmann::json depth_metrics_json(const DepthMetrics& m) {
   return {{"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
           {"a1", m.a1},           {"a2", m.a2},         {"a3", m.a3}};
@@ -129,7 +120,7 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
       spdlog::warn("{}: no valid ground-truth pixel in the crop; skipped", t.line);
       continue;
     }
-    add(sum, m);
+    add_metrics(sum, m);
     ++n;
     char row[512];
     std::snprintf(row, sizeof(row), "%s,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%lld\n", t.line.c_str(), m.abs_rel,
@@ -139,16 +130,16 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
       cv::Mat b;
       cv::resize(mean_map, b, gt.size(), 0, 0, cv::INTER_LINEAR);
       DepthMetrics bm;
-      if (depth_metrics(gt, b, o.protocol, bm)) add(base_sum, bm);
+      if (depth_metrics(gt, b, o.protocol, bm)) add_metrics(base_sum, bm);
     }
     progress("eval-depth", i + 1, items.size());
   }
   if (n == 0) fail(o.test_files, "no test image had valid ground truth");
-  divide(sum, static_cast<double>(n));
+  divide_metrics(sum, static_cast<double>(n));
   r.mean = sum;
   r.images = n;
   if (r.has_baseline) {
-    divide(base_sum, static_cast<double>(n));
+    divide_metrics(base_sum, static_cast<double>(n));
     r.baseline = base_sum;
   }
   char cap[64];

@@ -4,8 +4,7 @@
 #include <torch/serialize.h>
 
 #include <filesystem>
-#include <fstream>
-#include <unistd.h>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "models/script.h"
@@ -49,16 +48,9 @@ void set_int_attributes(torch::jit::Module& m, const Config& cfg) {
 }
 
 void save_module_atomic(torch::jit::Module& m, const json& meta, const fs::path& path) {
-  torch::jit::ExtraFilesMap extra{{kModelMetaFile, meta.dump(2)}};
-  const fs::path tmp = path.string() + ".tmp." + std::to_string(::getpid());
-  try {
-    m.save(tmp.string(), extra);
-    fs::rename(tmp, path);
-  } catch (...) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    throw;
-  }
+  std::ostringstream bytes;
+  m.save(bytes, torch::jit::ExtraFilesMap{{kModelMetaFile, meta.dump(2)}});
+  write_file_atomic(path.string(), bytes.str());
 }
 
 void save_weights_atomic(torch::nn::Module& net, const fs::path& path) {

@@ -63,6 +63,13 @@ class Progress {
   std::chrono::steady_clock::time_point t0_;
 };
 
+// What the progress bar counts to: the source's length, capped by --max-frames (-1: unknown).
+int64_t frames_to_expect(const FrameSource& source, int64_t max_frames) {
+  const int64_t n = source.size_hint();
+  if (max_frames <= 0) return n;
+  return n < 0 ? max_frames : std::min(n, max_frames);
+}
+
 std::string frame_name(int64_t i) {
   char b[32];
   std::snprintf(b, sizeof(b), "%06lld", static_cast<long long>(i));
@@ -154,8 +161,7 @@ InferDepthResult run_infer_depth(const InferDepthOptions& o) {
   cv::VideoWriter video;
   const fs::path video_path = out / "depth.mp4", video_tmp = out / ("depth.tmp." + std::to_string(::getpid()) + ".mp4");
   Progress bar("infer depth", o.progress);
-  int64_t total = source.size_hint();
-  if (o.max_frames > 0) total = total < 0 ? o.max_frames : std::min(total, o.max_frames);
+  const int64_t total = frames_to_expect(source, o.max_frames);
   cv::Mat frame;
   std::string name;
   while ((o.max_frames <= 0 || r.frames < o.max_frames) && source.next(frame, name)) {
@@ -216,8 +222,7 @@ InferPoseResult run_infer_pose(const InferPoseOptions& o) {
   std::deque<cv::Mat> window;
   std::deque<std::string> names;
   Progress bar("infer pose", o.progress);
-  int64_t total = source.size_hint();
-  if (o.max_frames > 0) total = total < 0 ? o.max_frames : std::min(total, o.max_frames);
+  const int64_t total = frames_to_expect(source, o.max_frames);
   cv::Mat frame;
   std::string name;
   while ((o.max_frames <= 0 || r.frames < o.max_frames) && source.next(frame, name)) {

@@ -120,18 +120,12 @@ EvalMake3dResult run_eval_make3d(const EvalMake3dOptions& o) {
     std::snprintf(line, sizeof(line), "%s,%.6f,%.6f,%.6f,%.6f,%lld,%.6f\n", items[i].name.c_str(), m.abs_rel, m.sq_rel,
                   m.rmse, m.rmse_log, static_cast<long long>(m.pixels), m.scale);
     csv += line;
-    sum.abs_rel += m.abs_rel;
-    sum.sq_rel += m.sq_rel;
-    sum.rmse += m.rmse;
-    sum.rmse_log += m.rmse_log;
+    add_metrics(sum, m);
     ++r.images;
   }
   if (r.images == 0) fail(o.make3d_dir, "no image has laser depth below " + std::to_string(o.max_depth) + " m");
-  const double n = static_cast<double>(r.images);
-  r.mean.abs_rel = sum.abs_rel / n;
-  r.mean.sq_rel = sum.sq_rel / n;
-  r.mean.rmse = sum.rmse / n;
-  r.mean.rmse_log = sum.rmse_log / n;
+  divide_metrics(sum, static_cast<double>(r.images));
+  r.mean = sum;
   char b[512];
   std::snprintf(b, sizeof(b),
                 "| method | abs_rel | sq_rel | rmse | rmse_log |\n|---|---|---|---|---|\n| %s | %.3f | %.3f | %.3f | %.3f |\n",
