@@ -11,6 +11,7 @@ add_library(sfmlearner
   infer.cc
   kitti.cc
   make3d.cc
+  image_io.cc
   npy.cc
   parallel.cc
   predictor.cc

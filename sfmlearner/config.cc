@@ -4,6 +4,7 @@
 
 #include <charconv>
 #include <functional>
+#include <map>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -294,6 +295,33 @@ losses::LossOptions Config::loss_options() const {
   return o;
 }
 
+namespace {
+
+// yaml-cpp keeps the first of two equal keys and drops the other silently
+// (and an unknown key in the dropped copy would go unnoticed): refuse them,
+// and keys that are not plain names.
+void check_keys(const YAML::Node& node, const std::string& origin, int depth) {
+  if (depth > 32) throw Error(origin + ":" + std::to_string(node.Mark().line + 1) + ": nested too deeply for a config");
+  if (node.IsSequence()) {
+    for (const auto& item : node) check_keys(item, origin, depth + 1);
+  } else if (node.IsMap()) {
+    std::map<std::string, int> lines;
+    for (const auto& kv : node) {
+      const int line = kv.first.Mark().line + 1;
+      if (!kv.first.IsScalar()) throw Error(origin + ":" + std::to_string(line) + ": expected a plain key name");
+      const auto key = kv.first.Scalar();
+      if (lines.count(key)) {
+        throw Error(origin + ":" + std::to_string(line) + ": key '" + key + "' appears twice (first on line " +
+                    std::to_string(lines[key]) + ")");
+      }
+      lines[key] = line;
+      check_keys(kv.second, origin, depth + 1);
+    }
+  }
+}
+
+}  // namespace
+
 Config parse_config(const std::string& yaml, const std::string& origin, const std::vector<std::string>& overrides) {
   YAML::Node root;
   try {
@@ -302,6 +330,7 @@ Config parse_config(const std::string& yaml, const std::string& origin, const st
     throw Error(origin + ":" + std::to_string(e.mark.line + 1) + ": invalid YAML: " + e.msg);
   }
   if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+  check_keys(root, origin, 0);
   for (const auto& o : overrides) apply_override(root, origin, o);
   Config c;
   Reader reader(root, origin);

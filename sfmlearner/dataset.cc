@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "sfmlearner/error.h"
+#include "sfmlearner/image_io.h"
 #include "sfmlearner/text_io.h"
 
 namespace sfm {
@@ -64,7 +65,8 @@ SnippetDataset::SnippetDataset(std::string root, const std::string& split, int64
     : root_(std::move(root)), seq_length_(seq_length), height_(height), width_(width), aug_(augmentation) {
   std::error_code ec;
   if (!fs::is_directory(root_, ec)) fail(root_, "prepared data folder not found");
-  items_ = read_split_list((fs::path(root_) / (split + ".txt")).string());
+  list_path_ = (fs::path(root_) / (split + ".txt")).string();
+  items_ = read_split_list(list_path_);
 }
 
 std::string SnippetDataset::image_path(size_t i) const {
@@ -109,8 +111,7 @@ void jitter(cv::Mat& img, double brightness, double contrast, double saturation,
 
 Sample SnippetDataset::get(size_t index, uint64_t seed, int64_t epoch) const {
   const std::string path = image_path(index);
-  cv::Mat wide = cv::imread(path, cv::IMREAD_COLOR);
-  if (wide.empty()) fail(path, "cannot read image (missing or corrupt)");
+  cv::Mat wide = read_color_image(path);
   if (wide.cols % seq_length_ != 0) {
     fail(path, "width " + std::to_string(wide.cols) + " is not " + std::to_string(seq_length_) +
                    " frames side by side (data.seq_length)");
@@ -235,8 +236,9 @@ Loader::Loader(const SnippetDataset& dataset, LoaderOptions options) : dataset_(
   TORCH_CHECK(opt_.world_size >= 1 && opt_.rank >= 0 && opt_.rank < opt_.world_size, "bad rank ", opt_.rank,
               " of world size ", opt_.world_size);
   if (batches_per_epoch() < 1) {
-    throw Error("dataset has " + std::to_string(dataset_.size()) + " snippets, fewer than one global batch of " +
-                std::to_string(opt_.batch_size * opt_.world_size));
+    fail(dataset_.list_path(), std::to_string(dataset_.size()) + " snippets, fewer than one global batch of " +
+                                   std::to_string(opt_.batch_size * opt_.world_size) +
+                                   " (optim.batch_size x ranks)");
   }
   if (opt_.num_workers > 0) pool_ = std::make_unique<ThreadPool>(static_cast<size_t>(opt_.num_workers));
 }

@@ -58,6 +58,8 @@ class SnippetDataset {
                  Augmentation augmentation);
 
   size_t size() const { return items_.size(); }
+  // The split list it was read from.
+  const std::string& list_path() const { return list_path_; }
   int64_t num_sources() const { return seq_length_ - 1; }
   std::string image_path(size_t index) const;
   std::string cam_path(size_t index) const;
@@ -68,6 +70,7 @@ class SnippetDataset {
 
  private:
   std::string root_;
+  std::string list_path_;
   std::vector<std::pair<std::string, std::string>> items_;
   int64_t seq_length_, height_, width_;
   Augmentation aug_;

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "sfmlearner/error.h"
+#include "sfmlearner/image_io.h"
 #include "sfmlearner/text_io.h"
 
 namespace sfm::eval {
@@ -90,20 +91,20 @@ bool depth_metrics(const cv::Mat& gt, const cv::Mat& pred_in, const DepthEvalOpt
   return true;
 }
 
-std::vector<TestImage> read_test_files(const std::string& kitti_dir, const std::string& list, bool skip_missing,
-                                       int64_t* missing) {
+std::vector<TestImage> parse_test_files(const std::string& kitti_dir, const std::string& list) {
   std::vector<TestImage> out;
-  std::vector<std::string> absent;
   for_each_line(list, [&](int n, const std::vector<std::string>& toks, const std::string&) {
     const fs::path rel(toks[0]);
-    // date/drive/image_0X/data/frame.png
+    // date/drive/image_0X/data/frame.png, X a camera 0..3
     auto it = rel.begin();
     std::vector<std::string> parts(it, rel.end());
-    if (parts.size() != 5 || parts[2].rfind("image_0", 0) != 0 || parts[3] != "data") {
-      fail(list, n, "expected 'date/drive/image_0X/data/frame.png', got '" + toks[0] + "'");
+    if (parts.size() != 5 || parts[2].size() != 8 || parts[2].rfind("image_0", 0) != 0 || parts[2][7] < '0' ||
+        parts[2][7] > '3' || parts[3] != "data") {
+      fail(list, n, "expected 'date/drive/image_0X/data/frame.png' (X: camera 0-3), got '" + toks[0] + "'");
     }
     TestImage t;
     t.line = toks[0];
+    t.list_line = n;
     t.image = (fs::path(kitti_dir) / rel).string();
     if (!fs::exists(t.image) && fs::exists(fs::path(t.image).replace_extension(".jpg"))) {
       t.image = fs::path(t.image).replace_extension(".jpg").string();
@@ -113,18 +114,28 @@ std::vector<TestImage> read_test_files(const std::string& kitti_dir, const std::
     t.velodyne = (fs::path(kitti_dir) / parts[0] / parts[1] / "velodyne_points/data" /
                   (fs::path(parts[4]).stem().string() + ".bin"))
                      .string();
-    if (!fs::exists(t.image) || !fs::exists(t.velodyne)) {
-      absent.push_back(t.line);
-      return;
-    }
     out.push_back(t);
   });
+  return out;
+}
+
+std::vector<TestImage> read_test_files(const std::string& kitti_dir, const std::string& list, bool skip_missing,
+                                       int64_t* missing) {
+  std::vector<TestImage> out;
+  std::vector<std::string> absent;
+  for (auto& t : parse_test_files(kitti_dir, list)) {
+    if (!fs::exists(t.image) || !fs::exists(t.velodyne)) {
+      absent.push_back((fs::exists(t.image) ? t.velodyne : t.image) + " (line " + std::to_string(t.list_line) + ")");
+      continue;
+    }
+    out.push_back(std::move(t));
+  }
   if (missing) *missing = static_cast<int64_t>(absent.size());
   if (!absent.empty() && !skip_missing) {
     std::string msg = std::to_string(absent.size()) + " of " + std::to_string(absent.size() + out.size()) +
-                      " test images (or their velodyne scans) are missing under " + kitti_dir + ":";
-    for (size_t i = 0; i < absent.size() && i < 5; ++i) msg += " " + absent[i];
-    if (absent.size() > 5) msg += " ...";
+                      " test images or their velodyne scans are missing:";
+    for (size_t i = 0; i < absent.size() && i < 3; ++i) msg += (i ? ", " : " ") + absent[i];
+    if (absent.size() > 3) msg += ", ...";
     msg += " (use --skip-missing to evaluate the others)";
     fail(list, msg);
   }
@@ -134,8 +145,7 @@ std::vector<TestImage> read_test_files(const std::string& kitti_dir, const std::
 
 cv::Mat ground_truth(const TestImage& t, kitti::GtDepth mode) {
   const auto calib = kitti::read_drive_calib(t.date_dir);
-  const cv::Mat img = cv::imread(t.image, cv::IMREAD_UNCHANGED);
-  if (img.empty()) fail(t.image, "cannot read image (missing or corrupt)");
+  const cv::Mat img = read_color_image(t.image);
   return kitti::velodyne_depth_map(kitti::read_velodyne(t.velodyne), calib, t.cam, img.rows, img.cols, mode);
 }
 

@@ -49,7 +49,11 @@ struct TestImage {
   std::string velodyne;  // full path
   std::string date_dir;
   int cam = 2;
+  int list_line = 0;  // line in the test list
 };
+// The lines of a test list resolved against a KITTI raw root (format checked,
+// files not looked for).
+std::vector<TestImage> parse_test_files(const std::string& kitti_dir, const std::string& list);
 // Resolves a test list against a KITTI raw root. Missing images or scans are
 // an error listing them unless skip_missing (then *missing counts them).
 std::vector<TestImage> read_test_files(const std::string& kitti_dir, const std::string& list, bool skip_missing,

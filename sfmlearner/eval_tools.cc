@@ -1,5 +1,6 @@
 #include "sfmlearner/eval_tools.h"
 
+#include <cmath>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
@@ -15,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sfmlearner/error.h"
+#include "sfmlearner/image_io.h"
 #include "sfmlearner/kitti.h"
 #include "sfmlearner/npy.h"
 #include "sfmlearner/predictor.h"
@@ -54,6 +56,7 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   NpyArray given;
   if (!o.predictions.empty()) {
     given = read_npy(o.predictions);
+    require_finite(given, o.predictions);
     if (given.shape.size() != 3 || given.shape[0] != static_cast<int64_t>(all_lines.size())) {
       fail(o.predictions, "expected [N,H,W] depths with N = " + std::to_string(all_lines.size()) +
                               " (one per line of " + o.test_files + ")");
@@ -102,8 +105,7 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
     const cv::Mat gt = ground_truth(t, o.protocol.gt);
     cv::Mat pred_small;
     if (model) {
-      const cv::Mat img = cv::imread(t.image, cv::IMREAD_COLOR);
-      if (img.empty()) fail(t.image, "cannot read image (missing or corrupt)");
+      const cv::Mat img = read_color_image(t.image);
       auto depth = (1.0 / model->disparity(img))[0][0].contiguous();
       ph = depth.size(0), pw = depth.size(1);
       pred_small = cv::Mat(static_cast<int>(ph), static_cast<int>(pw), CV_32F, depth.data_ptr<float>()).clone();
@@ -191,11 +193,22 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
   if (o.seq_length < 2) throw Error("eval-pose: --seq-length must be >= 2");
   EvalPoseResult r;
   const fs::path root(o.odometry_dir);
-  const auto gt_poses = kitti::read_poses((root / "poses" / (o.sequence + ".txt")).string());
+  const std::string poses_file = (root / "poses" / (o.sequence + ".txt")).string();
+  const auto gt_poses = kitti::read_poses(poses_file);
+  // KITTI odometry: one timestamp per image and per pose.
+  const std::string times_file = (root / "sequences" / o.sequence / "times.txt").string();
   std::vector<double> times;
-  if (fs::exists(root / "sequences" / o.sequence / "times.txt")) {
-    for (const auto& row : read_number_rows((root / "sequences" / o.sequence / "times.txt").string(), 1))
-      times.push_back(row[0]);
+  for (const auto& row : read_number_rows(times_file, 1)) times.push_back(row[0]);
+  // Which of the two is short is told by the images, where they are present.
+  const fs::path image_dir = root / "sequences" / o.sequence / "image_2";
+  const size_t frames = fs::is_directory(image_dir) ? sequence_images(image_dir).size() : times.size();
+  if (gt_poses.size() != frames) {
+    fail(poses_file, std::to_string(gt_poses.size()) + " poses for the " + std::to_string(frames) + " images of " +
+                         image_dir.string());
+  }
+  if (times.size() != frames) {
+    fail(times_file, std::to_string(times.size()) + " timestamps for the " + std::to_string(frames) + " images of " +
+                         image_dir.string());
   }
   const auto gt = snippets(gt_poses, o.seq_length);
   auto times_of = [&](size_t i) {
@@ -223,15 +236,10 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
       throw Error(o.checkpoint + ": the model takes " + std::to_string(net.seq_length()) +
                   "-frame snippets, but --seq-length is " + std::to_string(o.seq_length));
     }
-    const auto images = sequence_images(root / "sequences" / o.sequence / "image_2");
-    if (images.size() != gt_poses.size()) {
-      fail((root / "sequences" / o.sequence / "image_2").string(),
-           std::to_string(images.size()) + " images for " + std::to_string(gt_poses.size()) + " poses");
-    }
+    const auto images = sequence_images(image_dir);
     std::deque<cv::Mat> window;
     for (size_t i = 0; i < images.size(); ++i) {
-      cv::Mat img = cv::imread(images[i], cv::IMREAD_COLOR);
-      if (img.empty()) fail(images[i], "cannot read image (missing or corrupt)");
+      cv::Mat img = read_color_image(images[i]);
       window.push_back(img);
       if (static_cast<int>(window.size()) < o.seq_length) continue;
       const size_t first = i + 1 - o.seq_length;

@@ -13,6 +13,7 @@
 #include <filesystem>
 
 #include "sfmlearner/error.h"
+#include "sfmlearner/image_io.h"
 #include "sfmlearner/eval.h"
 #include "sfmlearner/kitti.h"
 #include "sfmlearner/npy.h"
@@ -143,8 +144,7 @@ bool FrameSource::next(cv::Mat& frame, std::string& name) {
   }
   if (next_file_ >= files_.size()) return false;
   const std::string& f = files_[next_file_++];
-  frame = cv::imread(f, cv::IMREAD_COLOR);
-  if (frame.empty()) fail(f, "cannot read the image (missing, truncated or not an image)");
+  frame = read_color_image(f);
   name = fs::path(f).stem().string();
   ++index_;
   return true;
@@ -269,8 +269,11 @@ InferPoseResult run_infer_pose(const InferPoseOptions& o) {
   if (!o.gt.empty()) {
     gt = ground_truth_poses(o.gt);
     if (gt.size() < traj.size()) {
-      fail(o.gt, "ground truth has " + std::to_string(gt.size()) + " poses for " + std::to_string(traj.size()) +
-                     " frames");
+      if (fs::is_directory(o.gt)) {
+        fail((fs::path(o.gt) / "oxts" / "data").string(),
+             std::to_string(gt.size()) + " oxts records for " + std::to_string(traj.size()) + " frames");
+      }
+      fail(o.gt, std::to_string(gt.size()) + " poses for " + std::to_string(traj.size()) + " frames");
     }
     gt.resize(traj.size());
     const auto e = eval::odometry_errors(gt, traj);

@@ -156,9 +156,11 @@ std::vector<Eigen::Matrix4d> imu_to_camera_poses(const std::vector<Eigen::Matrix
 
 Eigen::Matrix<float, Eigen::Dynamic, 4, Eigen::RowMajor> read_velodyne(const std::string& path) {
   std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) fail(path, "velodyne scan not found (or not a file)");
+  if (fs::is_directory(path, ec)) fail(path, "expected a file, found a folder");
+  if (!fs::is_regular_file(path, ec)) fail(path, "velodyne scan not found");
   const auto size = fs::file_size(path, ec);
   if (ec) fail(path, "cannot stat: " + ec.message());
+  if (size == 0) fail(path, "empty file: expected (x, y, z, r) float32 rows");
   if (size % (4 * sizeof(float)) != 0) {
     fail(path, "size " + std::to_string(size) + " bytes is not a whole number of (x, y, z, r) float32 rows");
   }

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sfmlearner/error.h"
+#include "sfmlearner/image_io.h"
 #include "sfmlearner/npy.h"
 #include "sfmlearner/predictor.h"
 #include "sfmlearner/text_io.h"
@@ -38,7 +39,8 @@ std::vector<Make3dItem> make3d_items(const std::string& dir) {
   if (items.empty()) fail(images.string(), "no img-*.jpg files");
   if (!missing.empty()) {
     std::string list;
-    for (size_t i = 0; i < missing.size() && i < 10; ++i) list += "\n  " + missing[i];
+    for (size_t i = 0; i < missing.size() && i < 3; ++i) list += (i ? ", " : " ") + missing[i];
+    if (missing.size() > 3) list += ", ...";
     fail(lasers.string(), std::to_string(missing.size()) + " laser depth file(s) missing:" + list);
   }
   std::sort(items.begin(), items.end(), [](const Make3dItem& a, const Make3dItem& b) { return a.name < b.name; });
@@ -46,7 +48,11 @@ std::vector<Make3dItem> make3d_items(const std::string& dir) {
 }
 
 cv::Mat read_make3d_depth(const std::string& path) {
-  if (!fs::exists(path)) fail(path, "file not found");
+  std::error_code ec;
+  if (!fs::exists(path, ec)) fail(path, "file not found");
+  if (fs::is_directory(path, ec)) fail(path, "expected a file, found a folder");
+  const auto file_bytes = fs::file_size(path, ec);
+  if (file_bytes == 0) fail(path, "empty file: expected a MATLAB .mat file");
   std::unique_ptr<mat_t, int (*)(mat_t*)> mat(Mat_Open(path.c_str(), MAT_ACC_RDONLY), Mat_Close);
   if (!mat) fail(path, "not a MATLAB .mat file (libmatio cannot open it)");
   std::unique_ptr<matvar_t, void (*)(matvar_t*)> var(Mat_VarRead(mat.get(), "Position3DGrid"), Mat_VarFree);
@@ -58,6 +64,12 @@ cv::Mat read_make3d_depth(const std::string& path) {
   }
   if (var->isComplex || (var->class_type != MAT_C_DOUBLE && var->class_type != MAT_C_SINGLE) || !var->data) {
     fail(path, "Position3DGrid must hold real doubles or singles");
+  }
+  // libmatio fills what a cut-off file lacks with whatever it had: an
+  // uncompressed grid must fit in the file (after the 128-byte header).
+  if (var->compression == MAT_COMPRESSION_NONE && file_bytes < 128 + var->nbytes) {
+    fail(path, "truncated: Position3DGrid needs " + std::to_string(var->nbytes) + " bytes, the file has " +
+                   std::to_string(file_bytes));
   }
   const int rows = static_cast<int>(var->dims[0]), cols = static_cast<int>(var->dims[1]);
   cv::Mat depth(rows, cols, CV_32F);
@@ -89,6 +101,7 @@ EvalMake3dResult run_eval_make3d(const EvalMake3dOptions& o) {
     model = std::make_unique<DepthPredictor>(o.model);
   } else {
     preds = read_npy(o.predictions);
+    require_finite(preds, o.predictions);
     if (preds.shape.size() != 3 || preds.shape[0] != static_cast<int64_t>(items.size())) {
       fail(o.predictions, "expected [" + std::to_string(items.size()) + ",H,W] depths (one per Test134 image, sorted by name)");
     }
@@ -105,8 +118,7 @@ EvalMake3dResult run_eval_make3d(const EvalMake3dOptions& o) {
     const cv::Mat gt = gt_full(make3d_crop(gt_full.rows, gt_full.cols)).clone();
     cv::Mat pred;
     if (model) {
-      const cv::Mat img = cv::imread(items[i].image, cv::IMREAD_COLOR);
-      if (img.empty()) fail(items[i].image, "cannot read the image");
+      const cv::Mat img = read_color_image(items[i].image);
       pred = model->predict(img(make3d_crop(img.rows, img.cols)).clone());
     } else {
       const int h = static_cast<int>(preds.shape[1]), w = static_cast<int>(preds.shape[2]);

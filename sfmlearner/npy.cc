@@ -1,5 +1,6 @@
 #include "sfmlearner/npy.h"
 
+#include <cmath>
 #include <cstring>
 #include <regex>
 
@@ -62,9 +63,15 @@ NpyArray read_npy(const std::string& path) {
   static const std::regex number("[0-9]+");
   std::sregex_iterator it(dims.begin(), dims.end(), number), end;
   int64_t n = 1;
+  // Every element takes at least 4 bytes, so no dimension (nor their product)
+  // can exceed the file's size: larger ones are refused before they overflow.
+  const auto limit = static_cast<int64_t>(raw.size());
   for (; it != end; ++it) {
-    a.shape.push_back(std::stoll(it->str()));
+    const std::string d = it->str();
+    if (d.size() > 12 || std::stoll(d) > limit) fail(path, "shape (" + dims + ") is larger than the file");
+    a.shape.push_back(std::stoll(d));
     n *= a.shape.back();
+    if (n > limit) fail(path, "shape (" + dims + ") is larger than the file");
   }
   const size_t item = descr.back() == '8' ? 8 : 4;
   const size_t data_off = offset + header_len;
@@ -92,6 +99,14 @@ NpyArray read_npy(const std::string& path) {
     }
   }
   return a;
+}
+
+void require_finite(const NpyArray& array, const std::string& path) {
+  for (size_t i = 0; i < array.data.size(); ++i) {
+    if (!std::isfinite(array.data[i])) {
+      fail(path, "value " + std::to_string(array.data[i]) + " at flat index " + std::to_string(i) + " is not finite");
+    }
+  }
 }
 
 }  // namespace sfm

@@ -17,5 +17,7 @@ struct NpyArray {
 void write_npy(const std::string& path, const std::vector<int64_t>& shape, const float* data);
 // Reads '<f4' (and converts '<f8'); errors name the file and what was expected.
 NpyArray read_npy(const std::string& path);
+// An error naming `path` and the first NaN or infinite value's index.
+void require_finite(const NpyArray& array, const std::string& path);
 
 }  // namespace sfm

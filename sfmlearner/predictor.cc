@@ -2,6 +2,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include <filesystem>
 #include <functional>
 #include <utility>
 
@@ -39,8 +40,23 @@ Eigen::Matrix4d pose_vector_to_matrix(const float* v) {
 
 namespace {
 // The networks of a checkpoint, in eval mode, with the config they were trained with.
+// A model file that is not an exported model is read as a checkpoint; when it
+// is neither, the error says both were tried.
 Trainer load_trained(const std::string& path, torch::Device device) {
-  Trainer t(checkpoint_config(path), device);
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) {
+    fail(path, "model file not found (expected an exported depth.pt/pose.pt or a training checkpoint)");
+  }
+  if (std::filesystem::is_directory(path, ec)) fail(path, "expected a model file, found a folder");
+  Config config;
+  try {
+    config = checkpoint_config(path);
+  } catch (const Error& e) {
+    if (std::string(e.what()).find("not a readable sfmlearner checkpoint") == std::string::npos) throw;
+    fail(path, "neither an exported model (depth.pt/pose.pt from `sfmlearner export`) nor a training checkpoint "
+               "(truncated or corrupt?)");
+  }
+  Trainer t(config, device);
   t.load_checkpoint(path, /*weights_only=*/true);
   t.disp_net()->eval();
   t.pose_net()->eval();

@@ -21,6 +21,7 @@
 
 #include "sfmlearner/dataset.h"
 #include "sfmlearner/error.h"
+#include "sfmlearner/image_io.h"
 #include "sfmlearner/kitti.h"
 #include "sfmlearner/parallel.h"
 #include "sfmlearner/text_io.h"
@@ -77,9 +78,7 @@ std::set<std::string> read_lines(const std::string& path) {
 }
 
 cv::Size image_size(const std::string& path) {
-  cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
-  if (img.empty()) fail(path, "cannot read image (missing or corrupt)");
-  return img.size();
+  return read_color_image(path).size();
 }
 
 std::vector<Sequence> kitti_raw_sequences(const PrepareOptions& o, PrepareSummary& summary) {
@@ -246,8 +245,7 @@ void write_snippet(const PrepareOptions& o, const Sequence& s, size_t target) {
   std::vector<cv::Mat> frames;
   for (int64_t k = -half; k <= half; ++k) {
     const std::string& path = s.frames[target + k * s.stride];
-    cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
-    if (img.empty()) fail(path, "cannot read image (missing or corrupt)");
+    cv::Mat img = read_color_image(path);
     if (img.cols != s.full_width || img.rows != s.full_height) {
       fail(path, "image is " + std::to_string(img.cols) + " x " + std::to_string(img.rows) + ", expected " +
                      std::to_string(s.full_width) + " x " + std::to_string(s.full_height) + " like the sequence's first");
@@ -398,8 +396,7 @@ PrepareSummary prepare_video(const PrepareOptions& o) {
     ++frame_number;
     if (folder) {
       if (next_file >= files.size()) return false;
-      img = cv::imread(files[next_file], cv::IMREAD_COLOR);
-      if (img.empty()) fail(files[next_file], "cannot read image (missing or corrupt)");
+      img = read_color_image(files[next_file]);
       ++next_file;
       return true;
     }
@@ -481,8 +478,8 @@ std::vector<bool> detect_static_by_flow(const std::vector<std::string>& frames, 
   if (frames.size() < 2) return out;
   auto dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
   auto load = [&](const std::string& p) {
-    cv::Mat img = cv::imread(p, cv::IMREAD_GRAYSCALE);
-    if (img.empty()) fail(p, "cannot read image (missing or corrupt)");
+    cv::Mat img;
+    cv::cvtColor(read_color_image(p), img, cv::COLOR_BGR2GRAY);
     cv::Mat small;
     cv::resize(img, small, cv::Size(width, height), 0, 0, cv::INTER_AREA);
     return small;

@@ -99,8 +99,8 @@ std::vector<std::vector<double>> read_number_rows(const std::string& path, int c
   for_each_line(path, [&](int n, const std::vector<std::string>& toks, const std::string&) {
     const std::string where = path + ":" + std::to_string(n);
     if (static_cast<int>(toks.size()) != columns) {
-      throw Error(where + ": expected " + std::to_string(columns) + " numbers, got " +
-                  std::to_string(toks.size()));
+      throw Error(where + ": expected " + std::to_string(columns) + (columns == 1 ? " number" : " numbers") +
+                  ", got " + std::to_string(toks.size()));
     }
     std::vector<double> row;
     row.reserve(toks.size());

@@ -3,6 +3,7 @@
 
 #include "sfmlearner/config.h"
 #include "sfmlearner/trainer.h"
+#include "sfmlearner/error.h"
 #include "tools/commands.h"
 
 namespace sfm::tools {
@@ -31,6 +32,9 @@ void add_train_command(CLI::App& app) {
     auto overrides = a->overrides;
     if (!a->out.empty()) overrides.push_back("train.out_dir=" + a->out);
     const Config config = load_config(a->config, overrides);
+    if (config.data.root.empty()) {
+      fail(a->config, "key 'data.root' is not set: the prepared data folder (or --set data.root=DIR)");
+    }
     TrainRunOptions opts;
     opts.resume = a->resume;
     opts.resume_from = a->resume_from;

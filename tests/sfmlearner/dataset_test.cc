@@ -147,7 +147,7 @@ TEST(Dataset, BadInputNamesTheFile) {
     ds.get(1, 0, 0);
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("0000000001.jpg: cannot read image"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("0000000001.jpg: not a readable image"), std::string::npos) << e.what();
   }
   try {
     ds.get(2, 0, 0);

@@ -148,7 +148,7 @@ TEST(PrepareKittiRaw, BadInputNamesTheFileAndLeavesNoHalfWrittenSnippet) {
   o.cameras = {2};
   std::ofstream(drive / "image_02/data/0000000003.png") << "broken";
   const auto msg = error_of(o);
-  EXPECT_NE(msg.find("0000000003.png: cannot read image"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("0000000003.png: not a readable image"), std::string::npos) << msg;
   for (const auto& e : fs::recursive_directory_iterator(raw / "out")) {
     EXPECT_EQ(e.path().string().find(".tmp."), std::string::npos) << e.path();
   }

@@ -238,7 +238,7 @@ TEST_F(ExportInfer, BadInputGetsAClearError) {
   r = run_cli("infer depth --model " + out("depth.pt").string() + " --input " + junk.string() + " --out " +
               (*dir_ / "bad").string());
   EXPECT_NE(r.exit_code, 0);
-  EXPECT_NE(r.output.find("junk.png: cannot read the image"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("junk.png: not a readable image"), std::string::npos) << r.output;
   r = run_cli("infer pose --model " + out("depth.pt").string() + " --input " + (*dir_ / "data" / "seq_00").string() +
               " --out " + (*dir_ / "bad").string());
   EXPECT_NE(r.exit_code, 0);

@@ -1,0 +1,24 @@
+// The one image reader of every tool (training snippets, data preparation,
+// evaluation, inference): a bad file gets an error naming it and what is
+// wrong, instead of OpenCV's silent empty image or its grey fill of a
+// truncated JPEG.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <string>
+
+namespace sfm {
+
+// An 8-bit colour image (BGR, as cv::imread). Errors name the file when it is
+// missing, a folder, empty, not an image, truncated (a JPEG without its end
+// marker, a PNG without its IEND chunk), 16-bit, or not colour (grey images
+// are refused: every network here takes three channels). An alpha channel is
+// dropped.
+cv::Mat read_color_image(const std::string& path);
+
+// As read_color_image, and the image must be `expected` (width x height);
+// `what` says where that size comes from, e.g. "the drive's other frames".
+cv::Mat read_color_image(const std::string& path, cv::Size expected, const std::string& what);
+
+}  // namespace sfm
