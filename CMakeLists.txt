@@ -12,6 +12,22 @@ endif()
 option(SFM_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SFM_BUILD_APP "Build the sfmlearner library and executable (needs OpenCV, Eigen, yaml-cpp, spdlog)" ON)
 option(SFM_USE_PCH "Precompile the LibTorch headers (much faster builds)" ON)
+# A separate build folder for checking: scripts/sanitize.sh configures one
+# with clang, SFM_SANITIZE=address,undefined and SFM_FUZZ=ON.
+set(SFM_SANITIZE "" CACHE STRING "Sanitizers for every target (e.g. address,undefined); empty: none")
+option(SFM_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
+if(SFM_SANITIZE)
+  # Every finding is fatal, so a test or fuzz run that trips one fails.
+  add_compile_options(-fsanitize=${SFM_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${SFM_SANITIZE})
+endif()
+if(SFM_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "SFM_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  # Coverage feedback from the library code the fuzz targets call into.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # LibTorch: Debian's libtorch-dev ships TorchConfig.cmake; a CUDA libtorch is
 # found the same way through CMAKE_PREFIX_PATH / Torch_DIR.
