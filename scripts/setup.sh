@@ -23,6 +23,7 @@ PACKAGES=(
   libmatio-dev            # Make3D .mat files
   libgloo-dev             # c10d ProcessGroupGloo headers (data-parallel training)
   python3-torch python3-numpy  # cross-check tests only (TorchScript parity); never used at run time
+  clang libclang-rt-14-dev     # the checking build only (scripts/sanitize.sh): ASan, UBSan, libFuzzer
 )
 
 missing=()

@@ -8,6 +8,7 @@ add_library(sfmlearner
   eval.cc
   eval_tools.cc
   export.cc
+  fault.cc
   infer.cc
   kitti.cc
   make3d.cc

@@ -41,6 +41,7 @@ void progress(const char* what, size_t i, size_t n) {
 }  // namespace
 
 EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
+  if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
   if (o.checkpoint.empty() == o.predictions.empty()) {
     throw Error("eval-depth: give exactly one of --model, --checkpoint or --predictions");
   }
@@ -186,6 +187,8 @@ std::vector<std::string> sequence_images(const fs::path& dir) {
 }  // namespace
 
 EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
+  if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
+  if (!o.write_gt_snippets.empty()) ensure_writable_folder(o.write_gt_snippets);
   const bool gt_only = o.checkpoint.empty() && o.predictions.empty() && !o.write_gt_snippets.empty();
   if (!gt_only && o.checkpoint.empty() == o.predictions.empty()) {
     throw Error("eval-pose: give exactly one of --model, --checkpoint or --predictions (or only --write-gt-snippets)");

@@ -65,6 +65,7 @@ void save_weights_atomic(torch::nn::Module& net, const fs::path& path) {
 
 ExportResult export_checkpoint(const std::string& checkpoint, const std::string& out_dir) {
   if (!fs::exists(checkpoint)) fail(checkpoint, "checkpoint not found");
+  ensure_writable_folder(out_dir);
   Trainer t(checkpoint_config(checkpoint), torch::kCPU);
   t.load_checkpoint(checkpoint, /*weights_only=*/true);
   t.disp_net()->eval();

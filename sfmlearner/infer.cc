@@ -153,6 +153,7 @@ bool FrameSource::next(cv::Mat& frame, std::string& name) {
 InferDepthResult run_infer_depth(const InferDepthOptions& o) {
   if (o.model.empty()) throw Error("infer depth: give --model depth.pt or --checkpoint ckpt.pt");
   if (o.out_dir.empty()) throw Error("infer depth: give --out DIR");
+  ensure_writable_folder(o.out_dir);
   DepthPredictor predictor(o.model);
   FrameSource source(o.input);
   fs::create_directories(o.out_dir);
@@ -208,6 +209,7 @@ InferDepthResult run_infer_depth(const InferDepthOptions& o) {
 InferPoseResult run_infer_pose(const InferPoseOptions& o) {
   if (o.model.empty()) throw Error("infer pose: give --model pose.pt or --checkpoint ckpt.pt");
   if (o.out_dir.empty()) throw Error("infer pose: give --out DIR");
+  ensure_writable_folder(o.out_dir);
   PoseEstimator net(o.model);
   net.set_compute_masks(o.masks);
   if (o.masks && !net.has_masks()) fail(o.model, "--masks: this model has no explainability masks");

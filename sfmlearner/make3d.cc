@@ -91,6 +91,7 @@ cv::Rect make3d_crop(int rows, int cols) {
 }
 
 EvalMake3dResult run_eval_make3d(const EvalMake3dOptions& o) {
+  if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
   if (o.model.empty() == o.predictions.empty()) {
     throw Error("eval-make3d: give exactly one of --model, --checkpoint or --predictions");
   }

@@ -506,8 +506,14 @@ PrepareSummary prepare(const PrepareOptions& o) {
   PrepareSummary summary;
   if (o.seq_length < 3 || o.seq_length % 2 == 0) throw Error("--seq-length must be odd and >= 3, got " + std::to_string(o.seq_length));
   if (o.height < 16 || o.width < 16) throw Error("--height/--width must be >= 16");
+  ensure_writable_folder(o.output_dir);
   std::error_code ec;
   if (o.dataset != "video" && !fs::is_directory(o.input_dir, ec)) fail(o.input_dir, "input folder not found");
+  // Snippets already complete are kept (a re-run resumes); what an
+  // interrupted run left half-written goes.
+  if (const int n = remove_stale_temporaries(o.output_dir, /*recursive=*/true)) {
+    spdlog::info("removed {} half-written file(s) an interrupted run left in {}", n, o.output_dir);
+  }
   std::vector<Sequence> seqs;
   if (o.dataset == "kitti_raw_eigen") {
     seqs = kitti_raw_sequences(o, summary);

@@ -19,6 +19,8 @@
 
 #include <unistd.h>
 
+#include <spdlog/spdlog.h>
+
 #include "sfmlearner/error.h"
 #include "sfmlearner/parallel.h"
 #include "sfmlearner/text_io.h"
@@ -865,6 +867,10 @@ SynthSummary generate(const SynthOptions& o) {
   if (o.width < 32 || o.height < 32) throw Error("synth: --width and --height must be >= 32");
   if (o.layout != "kitti_raw" && o.layout != "kitti_odometry") {
     throw Error("synth: --layout must be kitti_raw or kitti_odometry, got '" + o.layout + "'");
+  }
+  ensure_writable_folder(o.out_dir);
+  if (const int n = remove_stale_temporaries(o.out_dir, /*recursive=*/true)) {
+    spdlog::info("removed {} half-written file(s) an interrupted run left in {}", n, o.out_dir);
   }
   const auto t0 = std::chrono::steady_clock::now();
   const auto poses = make_trajectory(o);  // world_from_cam0

@@ -2,14 +2,19 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 
+#include <signal.h>
 #include <unistd.h>
 
 #include "sfmlearner/error.h"
+#include "sfmlearner/fault.h"
 
 namespace sfm {
 
@@ -118,16 +123,21 @@ void write_file_atomic(const std::string& path, const std::string& content) {
     fs::create_directories(target.parent_path(), ec);
     if (ec) fail(target.parent_path().string(), "cannot create folder: " + ec.message());
   }
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  const std::string tmp = temporary_name(path);
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) fail(path, "cannot open for writing (read-only folder or disk full?)");
+    if (!out) fail(path, std::string("cannot open for writing: ") + std::strerror(errno));
+    kill_point("file-write", [&] {
+      out.write(content.data(), static_cast<std::streamsize>(content.size() / 2));
+      out.flush();
+    });
     out.write(content.data(), static_cast<std::streamsize>(content.size()));
     out.flush();
     if (!out) {
+      const int err = errno;
       out.close();
       fs::remove(tmp, ec);
-      fail(path, "write failed (disk full?)");
+      fail(path, std::string("write failed (disk full?): ") + std::strerror(err));
     }
   }
   fs::rename(tmp, target, ec);
@@ -135,6 +145,46 @@ void write_file_atomic(const std::string& path, const std::string& content) {
     fs::remove(tmp, ec);
     fail(path, "cannot rename temporary file into place: " + ec.message());
   }
+}
+
+std::string temporary_name(const std::string& path) { return path + ".tmp." + std::to_string(::getpid()); }
+
+int remove_stale_temporaries(const std::string& dir, bool recursive) {
+  static const std::regex name(R"(.*\.tmp\.([0-9]+)(\.[A-Za-z0-9]+)?)");
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return 0;
+  std::vector<fs::path> stale;
+  auto consider = [&](const fs::directory_entry& e) {
+    std::smatch m;
+    const std::string f = e.path().filename().string();
+    if (!e.is_regular_file(ec) || !std::regex_match(f, m, name)) return;
+    const long pid = std::strtol(m[1].str().c_str(), nullptr, 10);
+    // A live writer (another process, this one) keeps its file.
+    if (pid == ::getpid() || (pid > 0 && pid <= 0x3fffffff && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM))) {
+      return;
+    }
+    stale.push_back(e.path());
+  };
+  if (recursive) {
+    for (const auto& e : fs::recursive_directory_iterator(dir, fs::directory_options::skip_permission_denied, ec)) consider(e);
+  } else {
+    for (const auto& e : fs::directory_iterator(dir, ec)) consider(e);
+  }
+  int removed = 0;
+  for (const auto& p : stale) removed += fs::remove(p, ec) ? 1 : 0;
+  return removed;
+}
+
+void ensure_writable_folder(const std::string& dir) {
+  std::error_code ec;
+  if (fs::exists(dir, ec) && !fs::is_directory(dir, ec)) fail(dir, "output folder is a file");
+  fs::create_directories(dir, ec);
+  if (ec) fail(dir, "cannot create the output folder: " + ec.message());
+  const std::string probe = temporary_name((fs::path(dir) / ".sfm-write-test").string());
+  FILE* f = std::fopen(probe.c_str(), "wb");
+  if (!f) fail(dir, std::string("cannot write into the output folder: ") + std::strerror(errno));
+  std::fclose(f);
+  fs::remove(probe, ec);
 }
 
 }  // namespace sfm

@@ -50,4 +50,17 @@ std::vector<std::vector<double>> read_number_rows(const std::string& path, int c
 // flushed, then renamed over the target. Creates missing parent folders.
 void write_file_atomic(const std::string& path, const std::string& content);
 
+// Creates `dir` (and its parents) and checks a file can be written there, so
+// a read-only or unwritable output folder is reported before the work
+// starts, not when its results are due.
+void ensure_writable_folder(const std::string& dir);
+
+// The temporary name write_file_atomic (and every other all-or-nothing
+// writer) uses for `path`: "<path>.tmp.<pid>".
+std::string temporary_name(const std::string& path);
+
+// Removes the temporary files an interrupted run left in `dir` (names
+// "*.tmp.<pid>[.ext]" whose process is gone); returns how many.
+int remove_stale_temporaries(const std::string& dir, bool recursive);
+
 }  // namespace sfm

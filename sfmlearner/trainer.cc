@@ -8,9 +8,11 @@
 #include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -20,6 +22,7 @@
 #include <unistd.h>
 
 #include "sfmlearner/error.h"
+#include "sfmlearner/fault.h"
 #include "sfmlearner/tensorboard.h"
 #include "sfmlearner/text_io.h"
 #include "sfmlearner/visualize.h"
@@ -159,14 +162,33 @@ void Trainer::save_checkpoint(const std::string& path) const {
   const fs::path target(path);
   std::error_code ec;
   if (target.has_parent_path()) fs::create_directories(target.parent_path(), ec);
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  // Through our own FILE*: LibTorch's file writer throws from its destructor
+  // when a write fails (a full disk), which aborts the process. Here a short
+  // write is remembered, LibTorch is told all went well, and the error is
+  // reported once the archive is done, with the temporary file removed.
+  const std::string tmp = temporary_name(path);
+  FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (!f) fail(path, std::string("cannot write checkpoint (read-only folder?): ") + std::strerror(errno));
+  int err = 0;
   try {
-    root.save_to(tmp);
+    root.save_to([&](const void* data, size_t n) -> size_t {
+      if (err == 0 && std::fwrite(data, 1, n, f) != n) err = errno != 0 ? errno : EIO;
+      return n;
+    });
   } catch (const c10::Error& e) {
+    std::fclose(f);
     fs::remove(tmp, ec);
-    fail(path, "cannot write checkpoint (read-only folder or disk full?): " +
-                   std::string(e.what_without_backtrace()).substr(0, 200));
+    fail(path, "cannot serialise checkpoint: " + std::string(e.what_without_backtrace()).substr(0, 200));
   }
+  if (err == 0 && std::fflush(f) != 0) err = errno;
+  if (err == 0 && ::fsync(::fileno(f)) != 0) err = errno;  // on disk before it replaces the older one
+  if (std::fclose(f) != 0 && err == 0) err = errno;
+  if (err != 0) {
+    fs::remove(tmp, ec);
+    fail(path, std::string("cannot write checkpoint (disk full?): ") + std::strerror(err));
+  }
+  kill_point("checkpoint-write", [&] { fs::resize_file(tmp, fs::file_size(tmp, ec) / 2, ec); });
+  kill_point("checkpoint-rename");
   fs::rename(tmp, target, ec);
   if (ec) {
     fs::remove(tmp, ec);
@@ -321,10 +343,10 @@ class LogHook : public Hook {
     if (!write_files_) return;
     csv_path_ = dir / "metrics.csv";
     jsonl_path_ = dir / "metrics.jsonl";
-    if (t.step() > 0) {
-      truncate_log(csv_path_, t.step());
-      truncate_log(jsonl_path_, t.step());
-    }
+    // Rows past the starting step are from an interrupted run (or, at step 0,
+    // a run started over): dropped, so every step is logged once.
+    truncate_log(csv_path_, t.step());
+    truncate_log(jsonl_path_, t.step());
     const bool fresh = !fs::exists(csv_path_) || fs::file_size(csv_path_) == 0;
     csv_.open(csv_path_, std::ios::app);
     jsonl_.open(jsonl_path_, std::ios::app);
@@ -454,7 +476,7 @@ class ValidationHook : public Hook {
     if (c.train.val_batches > 0) n = std::min(n, c.train.val_batches);
     for (int64_t i = 0; i < n; ++i) batches_.push_back(loader.next());
     path_ = fs::path(c.train.out_dir) / "val.csv";
-    if (write_files_ && t.step() > 0) truncate_log(path_, t.step());
+    if (write_files_) truncate_log(path_, t.step());
     const fs::path best = fs::path(c.train.out_dir) / "best.pt";
     best_ = INFINITY;
     if (t.step() > 0 && fs::exists(best)) {
@@ -531,9 +553,10 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options, 
   const fs::path out = config.train.out_dir;
   if (config.data.root.empty()) throw Error("data.root is empty: set it in the config or with --set data.root=DIR");
   if (options.is_main_rank) {
-    std::error_code ec;
-    fs::create_directories(out, ec);
-    if (ec) fail(out.string(), "cannot create output folder: " + ec.message());
+    ensure_writable_folder(out.string());
+    if (const int n = remove_stale_temporaries(out.string(), /*recursive=*/false)) {
+      spdlog::info("removed {} half-written file(s) an interrupted run left in {}", n, out.string());
+    }
     write_file_atomic((out / "config.yaml").string(), to_yaml(config));
   }
 
@@ -607,6 +630,7 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options, 
     for (auto& h : hooks) h->before_step(trainer, trainer.step() + 1);
     const Batch batch = loader.next().to(device);
     const StepResult r = trainer.train_step(batch);
+    kill_point("step");
     for (auto& h : hooks) h->after_step(trainer, r, batch);
   }
   for (auto& h : hooks) h->after_train(trainer);

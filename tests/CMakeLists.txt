@@ -42,6 +42,7 @@ if(SFM_BUILD_APP)
   sfm_test(install_test LIBS sfmlearner SOURCES tools/install_test.cc)
   sfm_test(distributed_test LIBS sfmlearner SOURCES tools/distributed_test.cc)
   sfm_test(bad_input_test LIBS sfmlearner ${SFM_MATIO_LIB} SOURCES tools/bad_input_test.cc)
+  sfm_test(interrupt_test LIBS sfmlearner SOURCES tools/interrupt_test.cc)
 endif()
 
 # Readers under fuzzing: the regression replay runs in every build; the
