@@ -2,6 +2,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -278,13 +279,22 @@ Batch Loader::load(int64_t step) const {
       try {
         samples.push_back(dataset_.get(static_cast<size_t>(i), opt_.seed, epoch));
         break;
-      } catch (const Error&) {
+      } catch (const Error& e) {
         if (!opt_.skip_bad_samples || tries + 1 >= static_cast<int64_t>(dataset_.size())) throw;
-        skipped_.fetch_add(1);
+        skip_events_.fetch_add(1);
+        std::lock_guard<std::mutex> lock(bad_mutex_);
+        if (bad_.insert(i).second && bad_.size() <= 10) {
+          spdlog::warn("skipping an unreadable snippet (data.on_bad_sample: skip): {}", e.what());
+        }
       }
     }
   }
   return collate(std::move(samples), indices);
+}
+
+int64_t Loader::skipped() const {
+  std::lock_guard<std::mutex> lock(bad_mutex_);
+  return static_cast<int64_t>(bad_.size());
 }
 
 void Loader::seek(int64_t step) {

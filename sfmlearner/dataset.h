@@ -14,6 +14,7 @@
 #include <memory>
 #include <mutex>
 #include <random>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -119,7 +120,11 @@ class Loader {
   // Starts delivering at `step` (next() returns the batch of `step`, then step + 1, ...).
   void seek(int64_t step);
   Batch next();
-  int64_t skipped() const { return skipped_.load(); }
+  // With skip_bad_samples: how many distinct snippets were unreadable (each
+  // is warned about, naming its file, the first time), and how many times
+  // one was skipped in all (once per epoch and batch it fell in).
+  int64_t skipped() const;
+  int64_t skip_events() const { return skip_events_.load(); }
 
  private:
   Batch load(int64_t step) const;
@@ -128,7 +133,9 @@ class Loader {
   std::unique_ptr<ThreadPool> pool_;
   std::deque<std::future<Batch>> inflight_;
   int64_t next_submit_ = 0;
-  mutable std::atomic<int64_t> skipped_{0};
+  mutable std::atomic<int64_t> skip_events_{0};
+  mutable std::mutex bad_mutex_;
+  mutable std::set<int64_t> bad_;
 };
 
 }  // namespace sfm

@@ -68,4 +68,15 @@ cv::Mat read_color_image(const std::string& path, cv::Size expected, const std::
   return img;
 }
 
+bool open_video_file(cv::VideoCapture& capture, const std::string& path) {
+  for (const int api : {cv::CAP_FFMPEG, cv::CAP_GSTREAMER}) {
+    try {
+      if (capture.open(path, api)) return true;
+    } catch (const cv::Exception&) {
+      // a backend that refuses the file; the next may take it
+    }
+  }
+  return false;
+}
+
 }  // namespace sfm

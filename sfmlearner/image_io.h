@@ -5,6 +5,7 @@
 #pragma once
 
 #include <opencv2/core.hpp>
+#include <opencv2/videoio.hpp>
 
 #include <string>
 
@@ -20,5 +21,10 @@ cv::Mat read_color_image(const std::string& path);
 // As read_color_image, and the image must be `expected` (width x height);
 // `what` says where that size comes from, e.g. "the drive's other frames".
 cv::Mat read_color_image(const std::string& path, cv::Size expected, const std::string& what);
+
+// Opens a video file with the backends that read files (FFmpeg, then
+// GStreamer). cv::VideoCapture's default tries every backend, camera ones
+// too: for a file it cannot read, its gphoto2 backend probes USB cameras.
+bool open_video_file(cv::VideoCapture& capture, const std::string& path);
 
 }  // namespace sfm

@@ -117,8 +117,8 @@ FrameSource::FrameSource(const std::string& input) : input_(input) {
   } else if (fs::is_regular_file(input) && is_image_file(input)) {
     files_.push_back(input);
   } else if (fs::is_regular_file(input)) {
-    capture_ = std::make_unique<cv::VideoCapture>(input);
-    if (!capture_->isOpened()) fail(input, "cannot open as an image or a video file");
+    capture_ = std::make_unique<cv::VideoCapture>();
+    if (!open_video_file(*capture_, input)) fail(input, "cannot open as an image or a video file");
     video_ = true;
     const double fps = capture_->get(cv::CAP_PROP_FPS);
     if (fps > 0 && fps < 1000) fps_ = fps;

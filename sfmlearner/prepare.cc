@@ -383,7 +383,9 @@ PrepareSummary prepare_video(const PrepareOptions& o) {
     if (files.empty()) fail(input.string(), "no .png or .jpg images in this folder");
   } else {
     if (!fs::is_regular_file(input)) fail(input.string(), "video file or image folder not found");
-    if (!cap.open(input.string())) fail(input.string(), "cannot open as a video (unknown format or corrupt)");
+    if (!open_video_file(cap, input.string())) {
+      fail(input.string(), "cannot open as a video (unknown format or corrupt)");
+    }
   }
   const std::string name = input.stem().string().empty() ? "video" : input.stem().string();
   const fs::path dir = fs::path(o.output_dir) / name;

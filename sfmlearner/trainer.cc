@@ -499,7 +499,8 @@ class ValidationHook : public Hook {
                  m.at("photometric"), batches_.size());
     summary_.best_val = std::min(best_, m.at("total"));
     if (!write_files_) return;
-    const bool fresh = !fs::exists(path_);
+    // Empty: a run killed before its first row reached the disk.
+    const bool fresh = !fs::exists(path_) || fs::file_size(path_) == 0;
     std::ofstream out(path_, std::ios::app);
     if (fresh) out << "step,total,photometric,explainability,smoothness\n";
     char row[200];
@@ -639,7 +640,7 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options, 
   summary.skipped_samples = loader.skipped();
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (summary.skipped_samples > 0) {
-    spdlog::warn("skipped {} unreadable snippets (data.on_bad_sample: skip)", summary.skipped_samples);
+    spdlog::warn("skipped {} unreadable snippet(s) (data.on_bad_sample: skip)", summary.skipped_samples);
   }
   return summary;
 }

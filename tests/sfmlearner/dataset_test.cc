@@ -166,7 +166,8 @@ TEST(Dataset, BadInputNamesTheFile) {
   Loader loader(ds, o);
   const auto b = loader.next();
   EXPECT_EQ(b.target.size(0), 4);
-  EXPECT_EQ(loader.skipped(), 3);  // index 1 (tries 1, 2) and index 2 (tries 2)
+  EXPECT_EQ(loader.skip_events(), 3);  // index 1 (tries 1, 2) and index 2 (tries 2)
+  EXPECT_EQ(loader.skipped(), 2);      // two distinct bad snippets
   o.skip_bad_samples = false;
   Loader strict(ds, o);
   EXPECT_THROW(strict.next(), Error);

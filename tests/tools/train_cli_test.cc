@@ -110,5 +110,32 @@ TEST(TrainCli, BadConfigsGiveOneLineErrorsWithTheKeyPath) {
   EXPECT_EQ(no_ckpt.exit_code, 1);
 }
 
+TEST(TrainCli, OneCorruptImageFailsFastByDefaultAndIsSkippedAndCountedOnRequest) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 8, 3, 32, 64, /*val_fraction=*/0.0);
+  const auto bad = dir / "data" / "seq_00" / "0000000003.jpg";
+  std::ofstream(bad, std::ios::trunc) << "\xff\xd8 cut off";
+  const auto cfg = write_config(dir, "data: {root: " + (dir / "data").string() +
+                                         ", height: 32, width: 64, num_workers: 1}\n"
+                                         "model: {width: 0.25}\noptim: {batch_size: 2}\n"
+                                         "train: {steps: 8, device: cpu, val_every: 0, checkpoint_every: 8}\n");
+  // Fail fast: the first batch holding it stops the run, naming the file.
+  auto r = run_cli("train --no-progress --config " + cfg + " --out " + (dir / "strict").string());
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("error: " + bad.string() + ": truncated JPEG"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "strict" / "ckpt_00000008.pt"));
+  // skip: 8 steps of batch 2 over 8 snippets = 2 epochs (and the loader
+  // reads ahead), so the one bad snippet is met more than once: warned about
+  // once, by name, and counted once.
+  r = run_cli("train --no-progress --config " + cfg + " --out " + (dir / "skip").string() +
+              " --set data.on_bad_sample=skip");
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("skipping an unreadable snippet (data.on_bad_sample: skip): " + bad.string()),
+            std::string::npos)
+      << r.output;
+  EXPECT_NE(r.output.find("skipped 1 unreadable snippet(s) (data.on_bad_sample: skip)"), std::string::npos) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir / "skip" / "ckpt_00000008.pt"));
+}
+
 }  // namespace
 }  // namespace sfm

@@ -1,0 +1,2 @@
+train: {steps: 2}
+train: {stepz: 3}
