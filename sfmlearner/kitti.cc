@@ -38,6 +38,13 @@ CamToCam read_cam_to_cam(const std::string& path) {
     const std::string id = "0" + std::to_string(i);
     c.P_rect[i] = to_mat34(f.numbers("P_rect_" + id, 12));
     const auto s = f.numbers("S_rect_" + id, 2);
+    // An image size: whole pixels, and within int before the cast.
+    for (double v : s) {
+      if (!(v >= 1 && v <= 1e6) || v != std::floor(v)) {
+        fail(path, "S_rect_" + id + ": expected the image size in whole pixels (width height), got " +
+                       std::to_string(v));
+      }
+    }
     c.S_rect[i] = Eigen::Vector2i(static_cast<int>(s[0]), static_cast<int>(s[1]));
     if (c.P_rect[i](0, 0) <= 0 || c.P_rect[i](1, 1) <= 0) {
       fail(path, "P_rect_" + id + ": expected positive focal lengths");
