@@ -48,7 +48,8 @@ if [[ $stage == all || $stage == fuzz ]]; then
   trap 'rm -rf "$work"' EXIT
   for exe in "$B"/tests/fuzz_*; do
     name=${exe##*/fuzz_}
-    [[ $name == regression_test ]] && continue
+    # The fuzz binaries only: not the regression test (nor CMake's files beside it).
+    [[ -f $exe && -x $exe && $name != regression* ]] || continue
     # A scratch copy of the seeds: new interesting inputs go there, not into the repo.
     mkdir -p "$work/$name"
     cp tests/fuzz/corpus/"$name"/* "$work/$name"/
