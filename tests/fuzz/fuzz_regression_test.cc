@@ -10,6 +10,7 @@
 #include <iterator>
 
 #include "tests/fuzz/fuzz_targets.h"
+#include "tests/test_util.h"
 
 namespace fs = std::filesystem;
 
@@ -24,10 +25,7 @@ std::vector<fs::path> files_in(const fs::path& dir) {
   return out;
 }
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using sfm::testing::slurp;
 
 const fs::path kFuzzDir = fs::path(SFM_SOURCE_DIR) / "tests" / "fuzz";
 

@@ -27,10 +27,7 @@ using sfm::testing::TempDir;
 
 constexpr int kSigkillExit = 128 + 9;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using sfm::testing::slurp;
 
 // Every file under `root` (relative path -> FNV-1a hash of its bytes).
 std::map<std::string, uint64_t> content_hashes(const fs::path& root) {
