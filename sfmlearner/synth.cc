@@ -35,8 +35,7 @@ using Eigen::Vector3d;
 namespace {
 
 constexpr double kCameraHeight = 1.65;  // KITTI camera 0 above the road
-constexpr double kRoadHalfWidth = 4.0;
-constexpr double kSidewalk = 7.0;       // sidewalk from 4 m to 7 m off the centre line
+constexpr double kSidewalk = 3.0;       // sidewalks 3 m wide beyond the road's edges
 constexpr double kMaxDepth = 255.99;    // 16-bit PNG at 1/256 m
 
 // ---------------------------------------------------------------- the rig --
@@ -73,21 +72,25 @@ double value_noise(double x, double y, uint32_t seed) {
   return (a + (b - a) * sx) + ((c + (d - c) * sx) - (a + (b - a) * sx)) * sy;
 }
 
-// Band-limited fractal noise in [0, 1]: an octave is whole above 8 pixel
-// footprints and fades to its mean by 4, so textures never alias and bilinear
-// resampling (the warp) reproduces them.
-double fbm(double u, double v, double wavelength, int octaves, double footprint, uint32_t seed) {
+// Band-limited fractal detail, zero-mean, of about unit standard deviation
+// where every octave is resolved: octaves from `wavelength` down, each 0.8 of
+// the last in amplitude (fine grain, as asphalt, brick and foliage have); an
+// octave is whole above 8 pixel footprints and fades out by 4, so textures
+// never alias and bilinear resampling (the warp) reproduces them.
+double detail(double u, double v, double wavelength, double footprint, uint32_t seed) {
   double sum = 0, norm = 0, amp = 1, lambda = wavelength;
-  for (int k = 0; k < octaves; ++k) {
+  for (int k = 0; k < 7; ++k) {
     const double fade = std::clamp((lambda / std::max(footprint, 1e-9) - 4.0) / 4.0, 0.0, 1.0);
-    const double n = value_noise(u / lambda, v / lambda, seed + 7919u * k);
-    sum += amp * (0.5 + fade * (n - 0.5));
-    norm += amp;
-    amp *= 0.6;
+    sum += amp * fade * (value_noise(u / lambda, v / lambda, seed + 104729u * k + 3) - 0.5);
+    norm += amp * amp;
+    amp *= 0.8;
     lambda *= 0.5;
   }
-  return sum / norm;
+  return sum / (0.2 * std::sqrt(norm));
 }
+
+// Albedo `base` with relative contrast `c` of detail, kept in a printable range.
+Vector3d textured(const Vector3d& base, double c, double d) { return base * std::clamp(1 + c * d, 0.2, 2.0); }
 
 // Anti-aliased coverage of |x| < half_width for a sample of size footprint;
 // the edge ramps over two footprints so bilinear resampling reproduces it.
@@ -121,6 +124,16 @@ struct Box {
 struct MovingCar {
   double s0, speed, lateral;  // arc length at frame 0, m per frame, offset from the centre line
   Box body, cabin;            // shapes at the origin (centres relative to the car's ground point)
+  // A car leading us in our lane instead: its gap ahead of the camera's arc
+  // length wanders over 7-35 m, and now and then it drives off (out of sight).
+  bool leads = false;
+  double gap_period = 0, gap_phase = 0, away_period = 0, away_phase = 0;
+  double arc_at(double ego_arc, double frame) const {
+    if (!leads) return s0 + speed * frame;
+    const double gap = 21 + 14 * std::sin(2 * M_PI * frame / gap_period + gap_phase);
+    const double present = std::clamp((std::sin(2 * M_PI * frame / away_period + away_phase) + 0.3) * 3, 0.0, 1.0);
+    return ego_arc + gap + (1 - present) * 200;
+  }
 };
 
 // The camera path, resampled every metre with extensions before and after,
@@ -284,16 +297,26 @@ Box make_box(const Vector3d& ground_point, const Vector3d& forward, const Vector
 
 struct Scene {
   Path path;
+  // The road: half-width, and how far right of its centre line the camera
+  // path drives (in its own lane, as KITTI's car does).
+  // The offset wanders between 0.3 and 0.75 of the half-width along the
+  // drive (lane changes, parking lanes), so the kerb's distance varies.
+  double road_half = 4.0, road_offset = 0.0, offset_swing = 0.0, offset_period = 100.0, offset_phase = 0.0;
+  double road_offset_at(double arc) const {
+    return road_offset + offset_swing * std::sin(2 * M_PI * arc / offset_period + offset_phase);
+  }
   std::vector<Box> statics;
   std::vector<MovingCar> movers;
   Vector3d sun = Vector3d(-0.4, -1.0, 0.35).normalized();  // towards the sun (y down: up is -y)
   uint32_t seed = 0;
 
+  std::vector<double> ego_arc;  // the camera's arc length at each frame
+
   std::vector<Box> boxes_at(int64_t frame) const {
     std::vector<Box> out = statics;
     for (const auto& m : movers) {
       Vector3d pos, f;
-      path.at(m.s0 + m.speed * static_cast<double>(frame), m.lateral, pos, f);
+      path.at(m.arc_at(ego_arc[static_cast<size_t>(frame)], static_cast<double>(frame)), m.lateral, pos, f);
       for (const Box* shape : {&m.body, &m.cabin}) {
         Box b = make_box(pos, f, shape->half * 2, shape->center.y(), shape->material, shape->color, shape->seed);
         out.push_back(b);
@@ -321,9 +344,22 @@ Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
   auto uni = [&](double a, double b) { return a + (b - a) * u(rng); };
   const double s_lo = sc.path.s.front(), s_hi = sc.path.s.back();
   uint32_t next_seed = sc.seed;
+  // Streets differ in width (one lane each way to an avenue), and everything
+  // beside them stands at its distance from the kerb.
+  sc.road_half = uni(3.5, 6.5);
+  sc.road_offset = 0.525 * sc.road_half;
+  sc.offset_swing = 0.225 * sc.road_half;
+  sc.offset_period = uni(80, 200);
+  sc.offset_phase = uni(0, 2 * M_PI);
+  sc.ego_arc.push_back(0);
+  for (size_t i = 1; i < poses.size(); ++i) {
+    Vector3d d = poses[i].topRightCorner<3, 1>() - poses[i - 1].topRightCorner<3, 1>();
+    d.y() = 0;
+    sc.ego_arc.push_back(sc.ego_arc.back() + d.norm());
+  }
 
   auto clear_of_path = [&](const Box& b) {
-    const double need = kRoadHalfWidth + 0.6;
+    const double need = sc.road_half - sc.road_offset - sc.offset_swing + 0.6;
     // The box footprint must not come within the road of any path sample.
     for (const auto& q : sc.path.p) {
       const Vector3d d = b.R.transpose() * (q - b.center);
@@ -342,18 +378,27 @@ Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
   };
 
   for (int side : {-1, 1}) {
+    // Lateral offsets below are written for a kerb 4 m from the path; this side's kerb is `kerb` away.
+    auto kerb = [&](double arc) {
+      const double off = sc.road_offset_at(arc);
+      return side > 0 ? sc.road_half - off : sc.road_half + off;
+    };
+    auto shift = [&](double arc) { return kerb(arc) - 4.0; };
     // Buildings with gaps; trees, poles, walls in the gaps; parked cars along
     // the kerb. The street changes character every 30..90 m (a district: how
     // far back and how tall the buildings stand, how many there are), so the
     // depth layout of a view is not the same along a drive or across drives.
     struct District {
       double until, setback_lo, setback_hi, p_building, height_hi;
+      bool hedge;  // a hedge or fence along the kerb, hiding what stands behind it
     } district{};
     auto new_district = [&](double from) {
       const double kind = u(rng);
-      if (kind < 0.45) district = {from + uni(30, 90), 9.5, 13.0, 0.8, 18};         // a street of buildings
-      else if (kind < 0.8) district = {from + uni(30, 90), 14.0, 28.0, 0.6, 24};    // set back, larger
-      else district = {from + uni(30, 90), 30.0, 45.0, 0.35, 30};                  // open ground, far blocks
+      if (kind < 0.2) district = {from + uni(30, 90), 7.5, 9.5, 0.95, 24, false};          // a narrow canyon
+      else if (kind < 0.5) district = {from + uni(30, 90), 9.5, 13.0, 0.8, 18, false};     // a street of buildings
+      else if (kind < 0.8) district = {from + uni(30, 90), 14.0, 28.0, 0.6, 24, false};    // set back, larger
+      else district = {from + uni(30, 90), 30.0, 60.0, 0.3, 30, false};                   // open ground, far blocks
+      district.hedge = u(rng) < 0.3;
     };
     double s = s_lo + uni(0, 6);
     new_district(s - uni(0, 40));
@@ -363,16 +408,21 @@ Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
       if (u(rng) < district.p_building) {
         const double depth = uni(6, 12), height = uni(6, district.height_hi),
                      setback = uni(district.setback_lo, district.setback_hi);
-        place(s + len / 2, side * (setback + depth / 2), Vector3d(len, height, depth), 0, kBuilding,
+        place(s + len / 2, side * (shift(s + len / 2) + setback + depth / 2), Vector3d(len, height, depth), 0, kBuilding,
               random_color(rng, 0.35, 0.75, 0.25));
       } else {
-        place(s + len / 2, side * uni(8.0, 9.0), Vector3d(len, uni(1.0, 2.5), 0.35), 0, kWall,
+        place(s + len / 2, side * (shift(s + len / 2) + uni(8.0, 9.0)), Vector3d(len, uni(1.0, 2.5), 0.35), 0, kWall,
               random_color(rng, 0.45, 0.7, 0.08));
       }
-      s += len;
       const double gap = uni(2, 9);
+      if (district.hedge) {
+        const double depth = uni(0.6, 1.5);
+        place(s + (len + gap) / 2, side * (kerb(s + (len + gap) / 2) + uni(0.4, 1.2) + depth / 2), Vector3d(len + gap, uni(1.2, 3.0), depth),
+              0, kCrown, random_color(rng, 0.22, 0.4, 0.1).cwiseProduct(Vector3d(0.6, 1.2, 0.5)));
+      }
+      s += len;
       if (gap > 4 && u(rng) < 0.8) {
-        const double ts = s + gap / 2, tl = side * uni(7.0, 8.5);
+        const double ts = s + gap / 2, tl = side * (shift(ts) + uni(7.0, 8.5));
         place(ts, tl, Vector3d(0.35, uni(2.2, 3.2), 0.35), 0, kTrunk, Vector3d(0.35, 0.25, 0.15));
         place(ts, tl, Vector3d(uni(2.5, 3.5), uni(2.5, 3.5), uni(2.5, 3.5)), uni(2.0, 2.8), kCrown,
               random_color(rng, 0.25, 0.45, 0.1).cwiseProduct(Vector3d(0.6, 1.2, 0.5)));
@@ -380,23 +430,31 @@ Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
       s += gap;
     }
     for (double ps = s_lo + uni(0, 20); ps < s_hi; ps += uni(14, 30)) {
-      place(ps, side * 6.3, Vector3d(0.22, uni(4.5, 6.5), 0.22), 0, kPole, Vector3d(0.55, 0.55, 0.58));
+      place(ps, side * (shift(ps) + 6.3), Vector3d(0.22, uni(4.5, 6.5), 0.22), 0, kPole, Vector3d(0.55, 0.55, 0.58));
     }
     for (double cs = s_lo + uni(0, 10); cs < s_hi; cs += uni(5.5, 16)) {
       if (u(rng) < 0.45) continue;
       const Vector3d color = random_color(rng, 0.2, 0.9, 0.6);
-      const double lat = side * uni(5.0, 5.4);
-      if (place(cs, lat, Vector3d(4.2, 0.9, 1.8), 0.25, kCar, color)) {
+      const double lat = side * (shift(cs) + uni(5.0, 5.4));
+      if (u(rng) < 0.2) {  // a van or a small truck
+        place(cs, side * (shift(cs) + uni(5.2, 5.6)), Vector3d(uni(5.0, 7.0), uni(2.0, 2.8), 2.1), 0.3, kCar, color);
+      } else if (place(cs, lat, Vector3d(4.2, 0.9, 1.8), 0.25, kCar, color)) {
         place(cs - 0.3, lat, Vector3d(2.2, 0.55, 1.6), 1.15, kCarCabin, color * 0.5);
       }
     }
   }
   for (int i = 0; i < o.moving_cars; ++i) {
     MovingCar m;
-    const bool oncoming = i % 2 == 0;
-    m.lateral = oncoming ? -2.0 : 2.0;  // the other lane, or ours ahead of us
-    m.speed = oncoming ? -uni(0.6, 1.4) : uni(0.3, 0.9) * o.speed;
-    m.s0 = oncoming ? uni(40, 90) : uni(12, 30);
+    if (i == 1) {  // the second is a car ahead of us in our lane
+      m.leads = true;
+      m.lateral = 0;
+      m.gap_period = uni(60, 150), m.gap_phase = uni(0, 2 * M_PI);
+      m.away_period = uni(150, 300), m.away_phase = uni(0, 2 * M_PI);
+    }
+    // The others: oncoming traffic in the middle of the other half of the road.
+    if (!m.leads) m.lateral = -(sc.road_offset + sc.road_half / 2);
+    m.speed = -uni(0.6, 1.4);
+    m.s0 = uni(30, 120) + 40.0 * i;
     const Vector3d color = random_color(rng, 0.3, 0.9, 0.6);
     m.body = make_box(Vector3d::Zero(), Vector3d(0, 0, 1), Vector3d(4.2, 0.9, 1.8), 0.25, kCar, color, ++next_seed);
     m.body.center = Vector3d(0, 0.25, 0);  // lift
@@ -460,9 +518,36 @@ struct GroundHit {
 
 // ground_y: the ground height under the ray's origin (the caller's cache).
 bool intersect_ground(const Path& path, const Vector3d& o, const Vector3d& d, double ground_y, GroundHit& g) {
-  if (d.y() <= 1e-9) return false;
   double arc, lat, gy = ground_y;
   double t = 0;
+  if (d.y() < 0.05) {
+    // Near the horizon (and above it, where the road ahead climbs): march
+    // out until the ray is below the ground, then bisect.
+    auto below = [&](double tt) {
+      const Vector3d p = o + d * tt;
+      double a, l, y = gy;
+      path.road_coords(p.x(), p.z(), a, l, y);
+      gy = y;
+      return p.y() >= y;
+    };
+    // Such a ray is still more than 0.6 m above the ground 20 m out (grades
+    // change by under 0.15 % per metre), so the march starts there.
+    double lo = 0, hi = 20.0;
+    while (!below(hi)) {
+      lo = hi;
+      hi *= 1.2;
+      if (hi > 2000) return false;
+    }
+    for (int it = 0; it < 14; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (below(mid) ? hi : lo) = mid;
+    }
+    t = hi;
+    const Vector3d p = o + d * t;
+    path.road_coords(p.x(), p.z(), arc, lat, gy);
+    g = {t, arc, lat};
+    return true;
+  }
   // The ground follows the path's height; iterate the plane intersection.
   for (int it = 0; it < 3; ++it) {
     t = (gy - o.y()) / d.y();
@@ -476,48 +561,54 @@ bool intersect_ground(const Path& path, const Vector3d& o, const Vector3d& d, do
 }
 
 // Albedo of a surface point; footprint = the sample's size in metres there.
-Vector3d ground_albedo(const GroundHit& g, double footprint, uint32_t seed) {
-  const double a = std::abs(g.lateral);
-  if (a < kRoadHalfWidth) {
-    const double n = fbm(g.arc, g.lateral, 1.5, 7, footprint, seed + 11);
-    Vector3d c = Vector3d::Constant(std::clamp(0.28 + 1.2 * (n - 0.5), 0.05, 0.6));
+// Every surface carries detail at the scales a training size resolves (a
+// KITTI frame is textured almost everywhere: asphalt grain, paving, foliage,
+// brick, parked cars), so the photometric error constrains depth inside
+// surfaces and not only at their edges.
+Vector3d ground_albedo(const GroundHit& g, double footprint, const Scene& scene) {
+  const uint32_t seed = scene.seed;
+  const double road_half = scene.road_half;
+  const double a = std::abs(g.lateral + scene.road_offset_at(g.arc));  // from the road's centre line
+  const double patches = detail(g.arc, g.lateral, 7.0, footprint, seed + 5);  // repairs, wet and dry patches
+  if (a < road_half) {
+    const Vector3d asphalt = textured(Vector3d::Constant(0.3), 0.35, detail(g.arc, g.lateral, 1.2, footprint, seed + 11));
+    Vector3d c = textured(asphalt, 0.15, patches);
     // Dashed centre line, solid edge lines.
-    const double dash = band(g.lateral, 0.075, footprint) * pulse(g.arc, 6.0, 0.5, footprint);
-    const double edge = band(a - (kRoadHalfWidth - 0.25), 0.1, footprint);
+    const double dash = band(g.lateral + scene.road_offset_at(g.arc), 0.075, footprint) * pulse(g.arc, 6.0, 0.5, footprint);
+    const double edge = band(a - (road_half - 0.25), 0.1, footprint);
     const double mark = std::max(dash, edge);
     return c * (1 - mark) + Vector3d(0.85, 0.85, 0.8) * mark;
   }
-  if (a < kSidewalk) {
+  if (a < road_half + kSidewalk) {
     const double tiles = std::min(pulse(g.arc, 0.6, 0.93, footprint), pulse(a, 0.6, 0.93, footprint));
-    const double n = fbm(g.arc, g.lateral, 0.8, 6, footprint, seed + 23);
-    return Vector3d(0.5, 0.48, 0.45) * (0.6 + 0.25 * tiles + 0.3 * n);
+    return textured(Vector3d(0.5, 0.48, 0.45) * (0.7 + 0.3 * tiles), 0.3,
+                    detail(g.arc, g.lateral, 0.8, footprint, seed + 23) + 0.5 * patches);
   }
-  const double n = fbm(g.arc, g.lateral, 2.0, 7, footprint, seed + 37);
-  return Vector3d(0.22, 0.36, 0.14) * (0.2 + 1.6 * n);
+  return textured(Vector3d(0.22, 0.34, 0.14), 0.45, detail(g.arc, g.lateral, 1.5, footprint, seed + 37) + 0.5 * patches);
 }
 
 Vector3d box_albedo(const Box& b, const Hit& h, double footprint) {
-  const double n = fbm(h.u, h.v, 1.0, 7, footprint, b.seed);
+  const double n = detail(h.u, h.v, 1.0, footprint, b.seed);
   switch (b.material) {
     case kBuilding: {
-      if (h.face == 1) return b.color * (0.5 + 0.4 * n);  // roof
+      if (h.face == 1) return textured(b.color * 0.7, 0.3, n);  // roof
       const double win = pulse(h.u - 0.8, 3.0, 0.45, footprint) * pulse(h.v - 1.2, 3.4, 0.5, footprint) *
                          (h.v > 1.0 ? 1.0 : 0.0);
-      const Vector3d wall = b.color * (0.3 + 1.1 * n);
-      return wall * (1 - win) + Vector3d(0.12, 0.15, 0.2) * (0.7 + 0.6 * n) * win;
+      const Vector3d wall = textured(b.color, 0.35, n + 0.5 * detail(h.u, h.v, 5.0, footprint, b.seed + 9));
+      return wall * (1 - win) + textured(Vector3d(0.12, 0.15, 0.2), 0.4, n) * win;
     }
     case kCar:
-      return b.color * (0.75 + 0.4 * n);
+      return textured(b.color * 0.9, 0.25, detail(h.u, h.v, 0.6, footprint, b.seed));
     case kCarCabin:
-      return Vector3d(0.1, 0.12, 0.15) + b.color * (0.3 * n);
+      return textured(Vector3d(0.12, 0.14, 0.17) + b.color * 0.15, 0.35, detail(h.u, h.v, 0.5, footprint, b.seed));
     case kPole:
-      return b.color * (0.8 + 0.3 * n);
+      return textured(b.color, 0.3, n);
     case kTrunk:
-      return b.color * (0.6 + 0.8 * n);
+      return textured(b.color, 0.4, detail(h.u, h.v, 0.4, footprint, b.seed));
     case kCrown:
-      return b.color * (0.35 + 1.1 * fbm(h.u, h.v, 0.7, 7, footprint, b.seed + 5));
+      return textured(b.color * 1.1, 0.55, detail(h.u, h.v, 0.6, footprint, b.seed + 5));
     case kWall:
-      return b.color * (0.3 + 1.2 * n);
+      return textured(b.color, 0.4, detail(h.u, h.v, 0.7, footprint, b.seed));
   }
   return b.color;
 }
@@ -608,7 +699,7 @@ struct Caster {
     }
     const double cosang = std::max(0.15, std::abs(best.n.dot(d.normalized())));
     const double footprint = best.t * dist_per_t / view.f / cosang;
-    const Vector3d albedo = ground ? ground_albedo(g, footprint, scene.seed) : box_albedo(boxes[best.id], best, footprint);
+    const Vector3d albedo = ground ? ground_albedo(g, footprint, scene) : box_albedo(boxes[best.id], best, footprint);
     const double shade = 0.45 + 0.55 * std::max(0.0, best.n.dot(scene.sun));
     color = (albedo * shade * light).cwiseMin(1.0);
     depth = best.t;
@@ -670,7 +761,7 @@ Rendered render(const Caster& c, int ss) {
   return r;
 }
 
-// A 64-beam scanner (HDL-64E geometry: +2.0 to -24.9 degrees) in the velodyne frame.
+// A 64-beam scanner (HDL-64E geometry: +2.0 to -24.33 degrees) in the velodyne frame.
 std::vector<float> scan(const Scene& scene, const std::vector<Box>& boxes, const Matrix4d& world_from_velo) {
   std::vector<float> pts;
   const Matrix3d R = world_from_velo.topLeftCorner<3, 3>();
@@ -682,7 +773,9 @@ std::vector<float> scan(const Scene& scene, const std::vector<Box>& boxes, const
   for (size_t i = 0; i < boxes.size(); ++i)
     if ((boxes[i].center - o).norm() - boxes[i].radius < 120) near.push_back(static_cast<int>(i));
   for (int b = 0; b < beams; ++b) {
-    const double el = (2.0 - 26.9 * b / (beams - 1)) * M_PI / 180;
+    // Two blocks of 32 lasers as the HDL-64E has: +2.0 to -8.33 degrees
+    // (1/3 degree apart, the far field) and -8.83 to -24.33 (1/2 degree).
+    const double el = (b < 32 ? 2.0 - 10.33 * b / 31 : -8.83 - 15.5 * (b - 32) / 31) * M_PI / 180;
     for (int a = 0; a < steps; ++a) {
       const double az = 2 * M_PI * a / steps;
       const Vector3d dv(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
@@ -823,6 +916,98 @@ kitti::DriveCalib kitti_rig(int width, int height) {
   return c;
 }
 
+namespace {
+
+// A seeded drive with the variety of KITTI's odometry sequences: the speed
+// moves between targets in [0.25, 1] x the top speed (options.speed, m per
+// frame at 10 Hz; 1.5 is KITTI's ~54 km/h) at up to 2.5 m/s^2 (at 1.5),
+// with stops of 0.5-2.5 s; the path alternates straights, gentle bends and
+// turns of 30-90 degrees taken at lower speed, over hills.
+std::vector<Matrix4d> random_drive(const SynthOptions& o) {
+  std::seed_seq seq{static_cast<uint32_t>(o.seed), static_cast<uint32_t>(o.seed >> 32), 0xd41ee5u};
+  std::mt19937_64 rng(seq);
+  std::uniform_real_distribution<double> u(0, 1);
+  auto uni = [&](double a, double b) { return a + (b - a) * u(rng); };
+  std::vector<Matrix4d> poses;
+  const double vmax = o.speed, accel = 0.025 * o.speed / 1.5;  // m per frame, m per frame^2
+  double x = 0, y = 0, z = 0, s = 0, yaw = 0, v = uni(0.3, 0.8) * vmax;
+  // Hills: the road's grade is two slow waves (up to about 4 %), and the body
+  // pitches with it and on its suspension, as KITTI's horizon moves.
+  const double grade_a = uni(0.01, 0.03), grade_l = uni(250, 500), grade_p = uni(0, 2 * M_PI);
+  const double hill_a = uni(0.003, 0.008), hill_l = uni(80, 150), hill_p = uni(0, 2 * M_PI);
+  const double bob_a = uni(0.008, 0.02), bob_l = uni(30, 80), bob_p = uni(0, 2 * M_PI);
+  double last_dv = 0;
+  auto grade = [&](double arc) {
+    return grade_a * std::sin(2 * M_PI * arc / grade_l + grade_p) + hill_a * std::sin(2 * M_PI * arc / hill_l + hill_p);
+  };
+  double target = v, curvature = 0, curvature_goal = 0, turn_left = 0;  // rad per metre; turn: radians to go
+  int64_t speed_frames = 0, path_frames = 0, stop_frames = 0;
+  for (int64_t i = 0; i < o.frames; ++i) {
+    // The body pitches with the grade, on its suspension (slowly, up to about
+    // 1 degree) and with the acceleration (nose up when speeding up).
+    const double pitch = std::atan(grade(s)) + bob_a * std::sin(2 * M_PI * static_cast<double>(i) / bob_l + bob_p) +
+                         0.6 * last_dv;
+    Matrix4d T = Matrix4d::Identity();
+    // Rx(+pitch) turns the forward axis up (-y): uphill.
+    T.topLeftCorner<3, 3>() = (Eigen::AngleAxisd(yaw, Vector3d::UnitY()) * Eigen::AngleAxisd(pitch, Vector3d::UnitX()))
+                                  .toRotationMatrix();
+    T(0, 3) = x;
+    T(1, 3) = y;
+    T(2, 3) = z;
+    poses.push_back(T);
+    if (stop_frames > 0) {
+      --stop_frames;
+    } else if (--speed_frames <= 0) {
+      speed_frames = static_cast<int64_t>(uni(15, 50));
+      if (u(rng) < 0.12) {
+        target = 0;  // brake to a stop, stand, then go on
+      } else {
+        target = uni(0.25, 1.0) * vmax;
+      }
+    }
+    if (turn_left > 0) target = std::min(target, 0.55 * vmax);
+    const double dv = std::clamp(target - v, -accel * uni(0.6, 1.4), accel * uni(0.6, 1.4));
+    const double v_before = v;
+    v = std::clamp(v + dv, 0.0, vmax);
+    last_dv = v - v_before;
+    if (target == 0 && v < 0.02) {
+      v = 0;
+      stop_frames = static_cast<int64_t>(uni(5, 25));
+      target = uni(0.4, 1.0) * vmax;
+      speed_frames = static_cast<int64_t>(uni(15, 50));
+    }
+    if (turn_left <= 0 && --path_frames <= 0) {
+      path_frames = static_cast<int64_t>(uni(20, 60));
+      const double kind = u(rng);
+      const double sign = u(rng) < 0.5 ? -1 : 1;
+      if (kind < 0.4) {
+        curvature_goal = uni(-0.002, 0.002);  // straight
+      } else if (kind < 0.75) {
+        curvature_goal = sign * uni(0.005, 0.02);  // a bend
+      } else {
+        curvature_goal = sign * uni(0.05, 0.09);  // a turn at a junction
+        turn_left = uni(M_PI / 6, M_PI / 2);
+      }
+    }
+    // Steering changes smoothly; a turn ends when its angle is done.
+    curvature += std::clamp(curvature_goal - curvature, -0.01, 0.01);
+    const double dyaw = curvature * v;
+    yaw += dyaw;
+    if (turn_left > 0) {
+      turn_left -= std::abs(dyaw);
+      if (turn_left <= 0) curvature_goal = 0, path_frames = static_cast<int64_t>(uni(20, 60));
+    }
+    const double climb = std::atan(grade(s));
+    x += v * std::cos(climb) * std::sin(yaw);
+    z += v * std::cos(climb) * std::cos(yaw);
+    y -= v * std::sin(climb);
+    s += v;
+  }
+  return poses;
+}
+
+}  // namespace
+
 std::vector<Matrix4d> make_trajectory(const SynthOptions& o) {
   std::vector<Matrix4d> poses;
   const std::string& t = o.trajectory;
@@ -846,6 +1031,7 @@ std::vector<Matrix4d> make_trajectory(const SynthOptions& o) {
     }
     return poses;
   }
+  if (t == "drive") return random_drive(o);
   const auto all = kitti::read_poses(t);
   const Matrix4d first_inv = [&] {
     if (o.first_frame < 0 || o.first_frame >= static_cast<int64_t>(all.size())) {

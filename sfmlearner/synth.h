@@ -21,11 +21,11 @@ namespace sfm::synth {
 struct SynthOptions {
   std::string out_dir;
   std::string layout = "kitti_raw";   // kitti_raw | kitti_odometry
-  std::string trajectory = "straight";  // straight | curved | stop_and_go | a poses file (KITTI odometry)
+  std::string trajectory = "straight";  // straight | curved | stop_and_go | drive | a poses file (KITTI odometry)
   int64_t frames = 100;
   int64_t first_frame = 0;            // poses file: first line used
   int64_t subsample = 1;              // poses file: every N-th pose
-  double speed = 1.2;                 // m per frame (10 Hz) for the built-in trajectories
+  double speed = 1.2;                 // m per frame (10 Hz) for the built-in trajectories; drive: the top speed
   int width = 1242;
   int height = 375;
   uint64_t seed = 0;

@@ -13,12 +13,13 @@ void add_synth_command(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::IsMember({"kitti_raw", "kitti_odometry"}));
   cmd->add_option("--trajectory", o->trajectory,
-                  "straight, curved, stop_and_go, or a KITTI odometry poses file (e.g. poses/09.txt)")
+                  "straight, curved, stop_and_go, drive (seeded: speeds 0 to --speed with stops, "
+                  "accelerations, bends and turns), or a KITTI odometry poses file (e.g. poses/09.txt)")
       ->capture_default_str();
   cmd->add_option("--frames", o->frames, "Number of frames")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--first-frame", o->first_frame, "Poses file: first pose used")->capture_default_str();
   cmd->add_option("--subsample", o->subsample, "Poses file: use every N-th pose")->capture_default_str()->check(CLI::PositiveNumber);
-  cmd->add_option("--speed", o->speed, "Built-in trajectories: metres per frame (10 Hz)")->capture_default_str();
+  cmd->add_option("--speed", o->speed, "Built-in trajectories: metres per frame (10 Hz); drive: the top speed")->capture_default_str();
   cmd->add_option("--width", o->width, "Image width (intrinsics scaled from the KITTI rig)")->capture_default_str();
   cmd->add_option("--height", o->height, "Image height")->capture_default_str();
   cmd->add_option("--seed", o->seed, "Scene seed (everything is deterministic in it)")->capture_default_str();

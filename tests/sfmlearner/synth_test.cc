@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
 
 #include "geometry/warp.h"
 #include "sfmlearner/kitti.h"
@@ -228,6 +231,89 @@ TEST(Synth, StopAndGoStandsStillForTenFrames) {
     still += (poses[i].topRightCorner<3, 1>() - poses[i - 1].topRightCorner<3, 1>()).norm() < 1e-9;
   EXPECT_GE(still, 6);
   EXPECT_LE(still, 10);
+}
+
+}  // namespace
+}  // namespace sfm::synth
+
+namespace sfm::synth {
+namespace {
+
+// The drive trajectory has KITTI's variety: speeds from standing to the top
+// speed, stops, accelerations within a car's, bends and turns, all seeded.
+TEST(Synth, DriveVariesItsSpeedStopsAndTurns) {
+  SynthOptions o;
+  o.trajectory = "drive";
+  o.frames = 600;
+  o.speed = 1.5;
+  o.seed = 3;
+  const auto poses = make_trajectory(o);
+  ASSERT_EQ(poses.size(), 600u);
+  std::vector<double> v;
+  for (size_t i = 1; i < poses.size(); ++i)
+    v.push_back((poses[i].topRightCorner<3, 1>() - poses[i - 1].topRightCorner<3, 1>()).norm());
+  int still = 0;
+  double vmax = 0, amax = 0, yaw_total = 0, yaw_rate_max = 0;
+  for (size_t i = 0; i < v.size(); ++i) {
+    still += v[i] < 1e-9;
+    vmax = std::max(vmax, v[i]);
+    if (i > 0) amax = std::max(amax, std::abs(v[i] - v[i - 1]));
+    const Eigen::Matrix3d R = poses[i].topLeftCorner<3, 3>().transpose() * poses[i + 1].topLeftCorner<3, 3>();
+    const double yaw = std::abs(Eigen::AngleAxisd(R).angle());
+    yaw_total += yaw;
+    yaw_rate_max = std::max(yaw_rate_max, yaw);
+  }
+  std::printf("drive: %d standing frames, top speed %.2f m/frame, max |dv| %.3f m/frame^2, yaw total %.2f rad, "
+              "max yaw rate %.3f rad/frame\n", still, vmax, amax, yaw_total, yaw_rate_max);
+  EXPECT_GE(still, 5);                   // it stops
+  EXPECT_GT(vmax, 1.0);                  // and drives at KITTI's speeds
+  EXPECT_LE(vmax, 1.5 + 1e-9);           // never above the top speed
+  EXPECT_LT(amax, 0.036);                // below 3.6 m/s^2
+  EXPECT_GT(yaw_total, M_PI / 2);        // it turns (at least one junction's worth over a minute)
+  EXPECT_LT(yaw_rate_max, 0.15);         // smoothly
+  o.seed = 4;
+  const auto other = make_trajectory(o);
+  EXPECT_GT((other.back().topRightCorner<3, 1>() - poses.back().topRightCorner<3, 1>()).norm(), 1.0);
+}
+
+// Every surface carries texture the training size resolves: at 208 x 64 (the
+// demo's size, area-resized from a 624 x 188 render) most pixels of the road,
+// walls and cars below the horizon differ from their neighbours, not only at
+// object edges as flat-shaded boxes would.
+TEST(Synth, SurfacesAreTexturedAtTheTrainingSize) {
+  TempDir dir;
+  auto o = small(dir.path());
+  o.frames = 1;
+  o.width = 624;
+  o.height = 188;
+  o.cameras = {2};
+  o.velodyne = false;
+  o.seed = 5;
+  const auto s = generate(o);
+  cv::Mat img = cv::imread((fs::path(s.drive_dir) / "image_02/data" / frame(0, "png")).string(), cv::IMREAD_GRAYSCALE);
+  cv::Mat small_img, gx, gy;
+  cv::resize(img, small_img, cv::Size(208, 64), 0, 0, cv::INTER_AREA);
+  cv::Mat depth = cv::imread((fs::path(s.drive_dir) / "ground_truth/depth_02" / frame(0, "png")).string(),
+                             cv::IMREAD_UNCHANGED);
+  cv::resize(depth, depth, cv::Size(208, 64), 0, 0, cv::INTER_NEAREST);
+  int textured = 0, surface = 0;
+  for (int y = 1; y + 1 < 64; ++y)
+    for (int x = 1; x + 1 < 207; ++x) {
+      if (depth.at<uint16_t>(y, x) == 0) continue;  // sky
+      ++surface;
+      // The 3 x 3 window's range: flat shading gives 0 inside a surface.
+      int lo = 255, hi = 0;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          lo = std::min<int>(lo, small_img.at<uint8_t>(y + dy, x + dx));
+          hi = std::max<int>(hi, small_img.at<uint8_t>(y + dy, x + dx));
+        }
+      textured += hi - lo >= 4;
+    }
+  const double fraction = static_cast<double>(textured) / std::max(1, surface);
+  std::printf("%.1f %% of %d surface pixels vary by >= 4 grey levels in their 3 x 3 window\n", 100 * fraction, surface);
+  EXPECT_GT(surface, 208 * 64 / 3);
+  EXPECT_GT(fraction, 0.8);
 }
 
 }  // namespace
