@@ -167,7 +167,7 @@ std::string metrics_row_latex(const std::string& name, const DepthMetrics& m) {
   return b;
 }
 
-double snippet_ate(const std::vector<Eigen::Vector3d>& gt, const std::vector<Eigen::Vector3d>& pred_in) {
+double snippet_ate(const std::vector<Eigen::Vector3d>& gt, const std::vector<Eigen::Vector3d>& pred_in, double* scale) {
   if (gt.size() != pred_in.size() || gt.empty()) throw Error("snippet_ate: snippets differ in length");
   const Eigen::Vector3d offset = gt[0] - pred_in[0];
   std::vector<Eigen::Vector3d> pred;
@@ -178,6 +178,7 @@ double snippet_ate(const std::vector<Eigen::Vector3d>& gt, const std::vector<Eig
     den += pred.back().squaredNorm();
   }
   const double s = den > 0 ? num / den : 0;
+  if (scale) *scale = s;
   double err = 0;
   for (size_t i = 0; i < gt.size(); ++i) err += (pred[i] * s - gt[i]).squaredNorm();
   return std::sqrt(err) / static_cast<double>(gt.size());

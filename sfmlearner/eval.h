@@ -70,8 +70,10 @@ std::string metrics_row_latex(const std::string& name, const DepthMetrics& m);
 // ----------------------------------------------------------------- pose --
 
 // Positions-only ATE of one snippet (PROTOCOLS.md 8): first positions made to
-// coincide, least-squares scale, sqrt(sum ||s p - g||^2) / N.
-double snippet_ate(const std::vector<Eigen::Vector3d>& gt, const std::vector<Eigen::Vector3d>& pred);
+// coincide, least-squares scale, sqrt(sum ||s p - g||^2) / N. The scale may
+// come out negative (a motion predicted backwards still fits): *scale gets it.
+double snippet_ate(const std::vector<Eigen::Vector3d>& gt, const std::vector<Eigen::Vector3d>& pred,
+                   double* scale = nullptr);
 
 // Every snippet of `length` frames of a trajectory, each with its first frame
 // as the origin: first_from_k = inv(world_from_first) * world_from_k.

@@ -42,7 +42,7 @@ void progress(const char* what, size_t i, size_t n) {
 
 EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
-  if (o.checkpoint.empty() == o.predictions.empty()) {
+  if (static_cast<int>(!o.checkpoint.empty()) + static_cast<int>(!o.predictions.empty()) + static_cast<int>(o.model != nullptr) != 1) {
     throw Error("eval-depth: give exactly one of --model, --checkpoint or --predictions");
   }
   EvalDepthResult r;
@@ -63,8 +63,8 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
                               " (one per line of " + o.test_files + ")");
     }
   }
-  std::unique_ptr<DepthPredictor> model;
-  if (!o.checkpoint.empty()) model = std::make_unique<DepthPredictor>(o.checkpoint);
+  std::shared_ptr<DepthPredictor> model = o.model;
+  if (!o.checkpoint.empty()) model = std::make_shared<DepthPredictor>(o.checkpoint);
 
   // Optional baseline: the mean ground-truth depth map of a training list.
   cv::Mat mean_map;
@@ -189,8 +189,10 @@ std::vector<std::string> sequence_images(const fs::path& dir) {
 EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
   if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
   if (!o.write_gt_snippets.empty()) ensure_writable_folder(o.write_gt_snippets);
-  const bool gt_only = o.checkpoint.empty() && o.predictions.empty() && !o.write_gt_snippets.empty();
-  if (!gt_only && o.checkpoint.empty() == o.predictions.empty()) {
+  const int given = static_cast<int>(!o.checkpoint.empty()) + static_cast<int>(!o.predictions.empty()) +
+                    static_cast<int>(o.model != nullptr);
+  const bool gt_only = given == 0 && !o.write_gt_snippets.empty();
+  if (!gt_only && given != 1) {
     throw Error("eval-pose: give exactly one of --model, --checkpoint or --predictions (or only --write-gt-snippets)");
   }
   if (o.seq_length < 2) throw Error("eval-pose: --seq-length must be >= 2");
@@ -233,11 +235,15 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
   }
 
   std::vector<std::vector<Eigen::Matrix4d>> pred(gt.size());
-  if (!o.checkpoint.empty()) {
-    PoseEstimator net(o.checkpoint);
+  const bool predicted_here = !o.checkpoint.empty() || o.model;
+  if (predicted_here) {
+    std::shared_ptr<PoseEstimator> model = o.model;
+    if (!model) model = std::make_shared<PoseEstimator>(o.checkpoint);
+    PoseEstimator& net = *model;
     if (net.seq_length() != o.seq_length) {
-      throw Error(o.checkpoint + ": the model takes " + std::to_string(net.seq_length()) +
-                  "-frame snippets, but --seq-length is " + std::to_string(o.seq_length));
+      throw Error((o.checkpoint.empty() ? std::string("the pose network") : o.checkpoint) + ": the model takes " +
+                  std::to_string(net.seq_length()) + "-frame snippets, but --seq-length is " +
+                  std::to_string(o.seq_length));
     }
     const auto images = sequence_images(image_dir);
     std::deque<cv::Mat> window;
@@ -268,14 +274,20 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
 
   const auto mean_pos = mean_snippet_positions(gt);
   std::vector<double> ate, base;
+  int64_t moving = 0;
   for (size_t i = 0; i < gt.size(); ++i) {
     std::vector<Eigen::Vector3d> g, p;
     for (int k = 0; k < o.seq_length; ++k) {
       g.push_back(gt[i][k].topRightCorner<3, 1>());
       p.push_back(pred[i][k].topRightCorner<3, 1>());
     }
-    ate.push_back(snippet_ate(g, p));
+    double scale = 0;
+    ate.push_back(snippet_ate(g, p, &scale));
     base.push_back(snippet_ate(g, mean_pos));
+    // A standing snippet fits any scale; only a moving one says the motion is backwards.
+    const bool moves = (g.back() - g.front()).norm() > 1e-3;
+    moving += moves;
+    if (scale < 0 && moves) ++r.negative_scale;
   }
   r.ate = ate_stats(ate);
   r.mean_odometry = ate_stats(base);
@@ -295,6 +307,17 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
                 o.sequence.c_str(), o.seq_length, r.ate.mean, r.ate.std, static_cast<long long>(r.ate.count),
                 r.mean_odometry.mean, r.mean_odometry.std, static_cast<long long>(r.mean_odometry.count));
   r.table_markdown = b;
+  if (r.negative_scale > 0) {
+    // The ATE's least-squares scale accepts a negative factor, so a network
+    // that learned the motion backwards can still score a small ATE.
+    std::snprintf(b, sizeof(b),
+                  "\nWarning: the fitted scale is negative in %lld of %lld moving snippets: the predicted motion "
+                  "points backwards there (the ATE does not show it)\n",
+                  static_cast<long long>(r.negative_scale), static_cast<long long>(moving));
+    r.table_markdown += b;
+    spdlog::warn("eval-pose: the fitted scale is negative in {} of {} moving snippets (motion predicted backwards)",
+                 r.negative_scale, moving);
+  }
   if (r.has_odometry) {
     std::snprintf(b, sizeof(b),
                   "\nFull trajectory (chained, scale-aligned): t_err %.2f %%, r_err %.2f deg/100 m over %lld "
@@ -310,7 +333,7 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
     for (size_t i = 0; i < gt.size(); ++i) {
       char name[32];
       std::snprintf(name, sizeof(name), "%06zu.txt", i);
-      if (!o.checkpoint.empty()) write_file_atomic((out / "pred_snippets" / name).string(), tum_lines(pred[i], times_of(i)));
+      if (predicted_here) write_file_atomic((out / "pred_snippets" / name).string(), tum_lines(pred[i], times_of(i)));
       std::snprintf(b, sizeof(b), "%zu,%.6f,%.6f\n", i, ate[i], base[i]);
       csv += b;
     }
@@ -329,7 +352,8 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
                      {"ate_mean", r.ate.mean},
                      {"ate_std", r.ate.std},
                      {"mean_odometry_mean", r.mean_odometry.mean},
-                     {"mean_odometry_std", r.mean_odometry.std}};
+                     {"mean_odometry_std", r.mean_odometry.std},
+                     {"negative_scale_snippets", r.negative_scale}};
     if (r.has_odometry) {
       j["t_err_percent"] = r.odometry.t_err_percent;
       j["r_err_deg_per_100m"] = r.odometry.r_err_deg_per_100m;

@@ -29,9 +29,9 @@ torch::Tensor preprocess(const cv::Mat& bgr, int64_t height, int64_t width) {
   return (t / 255.0 * 2 - 1).unsqueeze(0).contiguous();
 }
 
-Eigen::Matrix4d pose_vector_to_matrix(const float* v) {
+Eigen::Matrix4d pose_vector_to_matrix(const float* v, geometry::RotationMode rotation) {
   auto p = torch::tensor({v[0], v[1], v[2], v[3], v[4], v[5]}, torch::kDouble).view({1, 6});
-  const auto T = geometry::pose_vec_to_mat(p);
+  const auto T = geometry::pose_vec_to_mat(p, rotation);
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 4; ++c) m(r, c) = T[0][r][c].item<double>();
@@ -85,6 +85,19 @@ DepthPredictor::DepthPredictor(const std::string& path, torch::Device device) : 
   impl_->width = t.config().data.width;
   impl_->disparity = [net = t.disp_net()](const torch::Tensor& x) mutable { return net->forward(x).disparities[0]; };
 }
+DepthPredictor::DepthPredictor(models::DispNet net, int64_t height, int64_t width, torch::Device device)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->device = device;
+  impl_->height = height;
+  impl_->width = width;
+  impl_->disparity = [net](const torch::Tensor& x) mutable {
+    const bool was_training = net->is_training();
+    net->eval();
+    auto d = net->forward(x).disparities[0];
+    net->train(was_training);
+    return d;
+  };
+}
 DepthPredictor::~DepthPredictor() = default;
 DepthPredictor::DepthPredictor(DepthPredictor&&) noexcept = default;
 int64_t DepthPredictor::height() const { return impl_->height; }
@@ -111,6 +124,7 @@ struct PoseEstimator::Impl {
   torch::Device device{torch::kCPU};
   int64_t height = 0, width = 0, seq_length = 0;
   bool has_masks = false, compute_masks = true;
+  geometry::RotationMode rotation = geometry::RotationMode::Euler;
   torch::Tensor masks;
 };
 
@@ -136,8 +150,28 @@ PoseEstimator::PoseEstimator(const std::string& path, torch::Device device) : im
   impl_->width = t.config().data.width;
   impl_->seq_length = t.config().data.seq_length;
   impl_->has_masks = t.config().model.explainability;
+  impl_->rotation = t.config().loss_options().rotation;
   impl_->run = [net = t.pose_net()](const torch::Tensor& tgt, const torch::Tensor& src, bool masks) mutable {
     auto out = net->forward(tgt, src);
+    torch::Tensor mask;
+    if (masks && !out.exp_logits.empty()) mask = models::explainability_mask(out.exp_logits[0]);
+    return std::make_pair(out.pose, mask);
+  };
+}
+PoseEstimator::PoseEstimator(models::PoseExpNet net, int64_t height, int64_t width, int64_t seq_length,
+                             geometry::RotationMode rotation, torch::Device device)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->device = device;
+  impl_->height = height;
+  impl_->width = width;
+  impl_->seq_length = seq_length;
+  impl_->rotation = rotation;
+  impl_->has_masks = net->options.explainability;
+  impl_->run = [net](const torch::Tensor& tgt, const torch::Tensor& src, bool masks) mutable {
+    const bool was_training = net->is_training();
+    net->eval();
+    auto out = net->forward(tgt, src);
+    net->train(was_training);
     torch::Tensor mask;
     if (masks && !out.exp_logits.empty()) mask = models::explainability_mask(out.exp_logits[0]);
     return std::make_pair(out.pose, mask);
@@ -175,7 +209,7 @@ std::vector<Eigen::Matrix4d> PoseEstimator::predict(const std::vector<cv::Mat>& 
     if (i == mid) {
       result.push_back(Eigen::Matrix4d::Identity());
     } else {
-      result.push_back(pose_vector_to_matrix(pose[k++].data_ptr<float>()));
+      result.push_back(pose_vector_to_matrix(pose[k++].data_ptr<float>(), impl_->rotation));
     }
   }
   return result;

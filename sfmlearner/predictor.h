@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "geometry/transforms.h"
 #include "models/dispnet.h"
 #include "models/posexpnet.h"
 
@@ -24,6 +25,9 @@ class DepthPredictor {
  public:
   // depth.pt from `sfmlearner export`, or a checkpoint from `sfmlearner train`.
   explicit DepthPredictor(const std::string& path, torch::Device device = torch::kCPU);
+  // A network in memory (shared, not copied; the trainer's learning curve),
+  // run at height x width in eval mode.
+  DepthPredictor(models::DispNet net, int64_t height, int64_t width, torch::Device device = torch::kCPU);
   ~DepthPredictor();
   DepthPredictor(DepthPredictor&&) noexcept;
 
@@ -44,6 +48,9 @@ class PoseEstimator {
  public:
   // pose.pt from `sfmlearner export`, or a checkpoint from `sfmlearner train`.
   explicit PoseEstimator(const std::string& path, torch::Device device = torch::kCPU);
+  // A network in memory (shared, not copied), decoding rotations by `rotation`.
+  PoseEstimator(models::PoseExpNet net, int64_t height, int64_t width, int64_t seq_length,
+                geometry::RotationMode rotation, torch::Device device = torch::kCPU);
   ~PoseEstimator();
   PoseEstimator(PoseEstimator&&) noexcept;
 
@@ -64,7 +71,9 @@ class PoseEstimator {
   std::unique_ptr<Impl> impl_;
 };
 
-// A pose vector (tx, ty, tz, rx, ry, rz) as a 4x4 transform (Euler R = Rx Ry Rz).
-Eigen::Matrix4d pose_vector_to_matrix(const float* v);
+// A pose vector (tx, ty, tz, rx, ry, rz) as a 4x4 transform (Euler R = Rx Ry Rz,
+// or the quaternion's vector part with the rotation mode the network was trained with).
+Eigen::Matrix4d pose_vector_to_matrix(const float* v,
+                                      geometry::RotationMode rotation = geometry::RotationMode::Euler);
 
 }  // namespace sfm

@@ -1,5 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+
+#include "sfmlearner/text_io.h"
 #include "tests/test_util.h"
 
 namespace sfm {
@@ -34,6 +38,57 @@ TEST(Cli, BadArgumentsExitNonZeroWithAMessage) {
   EXPECT_NE(frames.exit_code, 0);
   EXPECT_NE(run_cli("no-such-command").exit_code, 0);
   EXPECT_NE(run_cli("").exit_code, 0);  // a subcommand is required
+}
+
+}  // namespace
+}  // namespace sfm
+
+namespace sfm {
+namespace {
+
+// The 5-frame ATE fits a least-squares scale, which may come out negative: a
+// trajectory predicted backwards still scores a small ATE. eval-pose counts
+// and reports such snippets.
+TEST(Cli, EvalPoseWarnsWhenTheFittedScaleIsNegative) {
+  sfm::testing::TempDir dir;
+  const std::string odom = (dir / "odom").string();
+  ASSERT_EQ(sfm::testing::run_cli("synth --out " + odom + " --layout kitti_odometry --sequence 00 --frames 12 "
+                                  "--width 208 --height 64 --cameras 2 --trajectory straight")
+                .exit_code,
+            0);
+  const auto gt = dir / "gt";
+  ASSERT_EQ(sfm::testing::run_cli("eval-pose --odometry-dir " + odom + " --sequence 00 --write-gt-snippets " +
+                                  gt.string())
+                .exit_code,
+            0);
+  // The same snippets with every translation reversed: "time tx ty tz qx qy qz qw".
+  const auto back = dir / "backwards";
+  std::filesystem::create_directories(back);
+  int files = 0;
+  for (const auto& e : std::filesystem::directory_iterator(gt)) {
+    std::ifstream in(e.path());
+    std::ofstream out(back / e.path().filename());
+    double v[8];
+    while (in >> v[0] >> v[1] >> v[2] >> v[3] >> v[4] >> v[5] >> v[6] >> v[7]) {
+      out << v[0] << " " << -v[1] << " " << -v[2] << " " << -v[3] << " " << v[4] << " " << v[5] << " " << v[6] << " "
+          << v[7] << "\n";
+    }
+    ++files;
+  }
+  ASSERT_EQ(files, 8);
+  const auto right = sfm::testing::run_cli("eval-pose --odometry-dir " + odom + " --sequence 00 --predictions " +
+                                           gt.string() + " --out " + (dir / "right").string());
+  ASSERT_EQ(right.exit_code, 0) << right.output;
+  EXPECT_EQ(right.output.find("negative"), std::string::npos) << right.output;
+  const auto wrong = sfm::testing::run_cli("eval-pose --odometry-dir " + odom + " --sequence 00 --predictions " +
+                                           back.string() + " --out " + (dir / "wrong").string());
+  ASSERT_EQ(wrong.exit_code, 0) << wrong.output;
+  // The ATE alone does not see it: the reversed motion fits as well as the true one.
+  EXPECT_NE(wrong.output.find("| ours | 0.0000"), std::string::npos) << wrong.output;
+  EXPECT_NE(wrong.output.find("the fitted scale is negative in 8 of 8 moving snippets"), std::string::npos)
+      << wrong.output;
+  const auto j = sfm::read_text_file((dir / "wrong" / "summary.json").string());
+  EXPECT_NE(j.find("\"negative_scale_snippets\": 8"), std::string::npos) << j;
 }
 
 }  // namespace
