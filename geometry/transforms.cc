@@ -51,6 +51,18 @@ torch::Tensor pose_vec_to_mat(const torch::Tensor& pose, RotationMode mode) {
   return torch::cat({R, t}, 2);
 }
 
+torch::Tensor mat_to_pose_vec(const torch::Tensor& transform) {
+  TORCH_CHECK(transform.dim() == 3 && (transform.size(1) == 3 || transform.size(1) == 4) && transform.size(2) == 4,
+              "transform must be [B,3,4] or [B,4,4], got ", transform.sizes());
+  // R = Rx(a) Ry(b) Rz(c): R02 = sin b, R12 = -sin a cos b, R22 = cos a cos b,
+  // R01 = -cos b sin c, R00 = cos b cos c.
+  auto at = [&](int64_t r, int64_t c) { return transform.select(1, r).select(1, c); };
+  const auto b = torch::asin(at(0, 2).clamp(-1, 1));
+  const auto a = torch::atan2(-at(1, 2), at(2, 2));
+  const auto c = torch::atan2(-at(0, 1), at(0, 0));
+  return torch::stack({at(0, 3), at(1, 3), at(2, 3), a, b, c}, 1);
+}
+
 torch::Tensor to_homogeneous(const torch::Tensor& transform) {
   check_batched(transform, "transform", 3, 4);
   auto bottom = torch::zeros({transform.size(0), 1, 4}, transform.options());

@@ -21,6 +21,10 @@ torch::Tensor quaternion_to_matrix(const torch::Tensor& quat_xyz);
 // pose [B,6] -> transform [B,3,4] = [R | t] (maps target points to source points).
 torch::Tensor pose_vec_to_mat(const torch::Tensor& pose, RotationMode mode = RotationMode::Euler);
 
+// The inverse of pose_vec_to_mat in Euler mode: [B,3,4] or [B,4,4] rigid
+// transforms -> [B,6] (tx, ty, tz, rx, ry, rz) with ry in [-pi/2, pi/2].
+torch::Tensor mat_to_pose_vec(const torch::Tensor& transform);
+
 // [B,3,4] -> [B,4,4] with the row (0, 0, 0, 1) appended.
 torch::Tensor to_homogeneous(const torch::Tensor& transform);
 

@@ -9,6 +9,7 @@ add_library(sfmlearner
   eval_tools.cc
   export.cc
   fault.cc
+  heldout.cc
   infer.cc
   kitti.cc
   make3d.cc

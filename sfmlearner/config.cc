@@ -34,6 +34,7 @@ void visit(Config& c, Visitor& v) {
   });
   v.section("model", [&] {
     v.field("width", c.model.width);
+    v.field("pose_width", c.model.pose_width);
     v.field("batch_norm", c.model.batch_norm);
     v.field("align", c.model.align);
     v.field("explainability", c.model.explainability);
@@ -68,6 +69,8 @@ void visit(Config& c, Visitor& v) {
     v.field("device", c.train.device);
     v.field("out_dir", c.train.out_dir);
     v.field("init_checkpoint", c.train.init_checkpoint);
+    v.field("oracle", c.train.oracle);
+    v.field("oracle_scale", c.train.oracle_scale);
     v.field("log_every", c.train.log_every);
     v.field("image_every", c.train.image_every);
     v.field("val_every", c.train.val_every);
@@ -77,6 +80,14 @@ void visit(Config& c, Visitor& v) {
     v.field("threads", c.train.threads);
     v.field("dist_backend", c.train.dist_backend);
     v.field("dist_timeout_s", c.train.dist_timeout_s);
+  });
+  v.section("eval", [&] {
+    v.field("every", c.eval.every);
+    v.field("kitti_dir", c.eval.kitti_dir);
+    v.field("test_files", c.eval.test_files);
+    v.field("train_files", c.eval.train_files);
+    v.field("odometry_dir", c.eval.odometry_dir);
+    v.field("sequence", c.eval.sequence);
   });
 }
 
@@ -91,7 +102,7 @@ const char* type_name() {
 class Reader {
  public:
   Reader(YAML::Node root, std::string origin) : node_(std::move(root)), origin_(std::move(origin)) {
-    if (!node_.IsMap()) throw Error(origin_ + ": expected a mapping of sections (data, model, loss, optim, train)");
+    if (!node_.IsMap()) throw Error(origin_ + ": expected a mapping of sections (data, model, loss, optim, train, eval)");
   }
 
   void section(const std::string& name, const std::function<void()>& body) {
@@ -139,7 +150,7 @@ class Reader {
   void finish() {
     for (const auto& kv : node_) {
       const auto key = kv.first.as<std::string>();
-      if (!seen_top_.count(key)) fail_key(key, "unknown section (expected data, model, loss, optim, train)");
+      if (!seen_top_.count(key)) fail_key(key, "unknown section (expected data, model, loss, optim, train, eval)");
     }
   }
 
@@ -228,6 +239,8 @@ void Config::validate(const std::string& o) const {
   require(data.prefetch >= 1, o, "data.prefetch", data.prefetch, "expected >= 1");
   require(one_of(data.on_bad_sample, {"fail", "skip"}), o, "data.on_bad_sample", data.on_bad_sample, "expected fail or skip");
   require(model.width > 0 && model.width <= 4, o, "model.width", model.width, "expected a multiplier in (0, 4]");
+  require(model.pose_width >= 0 && model.pose_width <= 4, o, "model.pose_width", model.pose_width,
+          "expected 0 (model.width) or a multiplier in (0, 4]");
   require(one_of(model.align, {"resize", "crop"}), o, "model.align", model.align, "expected resize or crop");
   require(one_of(model.rotation, {"euler", "quaternion"}), o, "model.rotation", model.rotation, "expected euler or quaternion");
   require(loss.smooth_weight >= 0, o, "loss.smooth_weight", loss.smooth_weight, "expected >= 0");
@@ -257,6 +270,21 @@ void Config::validate(const std::string& o) const {
   require(one_of(train.dist_backend, {"auto", "gloo", "nccl"}), o, "train.dist_backend", train.dist_backend,
           "expected auto, gloo or nccl");
   require(train.dist_timeout_s > 0, o, "train.dist_timeout_s", train.dist_timeout_s, "expected > 0");
+  require(one_of(train.oracle, {"none", "pose"}), o, "train.oracle", train.oracle, "expected none or pose");
+  require(train.oracle == "none" || model.rotation == "euler", o, "train.oracle", train.oracle,
+          "expected model.rotation: euler (the true motion is given as Euler angles)");
+  require(train.oracle_scale > 0, o, "train.oracle_scale", train.oracle_scale, "expected > 0");
+  require(eval.every >= 0, o, "eval.every", eval.every, "expected >= 0");
+  if (eval.every > 0) {
+    require(eval.every % train.log_every == 0, o, "eval.every", eval.every,
+            "expected a multiple of train.log_every (" + std::to_string(train.log_every) + ")");
+    require(!eval.test_files.empty() || !eval.odometry_dir.empty(), o, "eval.every", eval.every,
+            "expected eval.test_files (depth) or eval.odometry_dir (pose) to evaluate");
+  }
+  require(eval.test_files.empty() || !eval.kitti_dir.empty(), o, "eval.kitti_dir", "''",
+          "expected the KITTI raw root of eval.test_files");
+  require(eval.train_files.empty() || !eval.test_files.empty(), o, "eval.train_files", eval.train_files,
+          "expected eval.test_files too (the baseline is scored on them)");
 }
 
 models::DispNetOptions Config::dispnet_options() const {
@@ -271,7 +299,7 @@ models::PoseExpNetOptions Config::posexpnet_options() const {
   models::PoseExpNetOptions o;
   o.num_sources = num_sources();
   o.explainability = uses_explainability();
-  o.width = model.width;
+  o.width = model.pose_width > 0 ? model.pose_width : model.width;
   o.batch_norm = model.batch_norm;
   o.align = model.align == "crop" ? models::Align::Crop : models::Align::Resize;
   return o;

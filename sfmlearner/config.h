@@ -28,6 +28,7 @@ struct DataConfig {
 
 struct ModelConfig {
   double width = 1.0;              // channel multiplier; 1.0 = the paper
+  double pose_width = 0;           // PoseExpNet's own multiplier (0: model.width)
   bool batch_norm = false;         // the reference code uses none
   std::string align = "resize";    // resize (reference) | crop (PyTorch port)
   bool explainability = true;      // predict explainability masks (lambda_e > 0 to use them)
@@ -65,6 +66,9 @@ struct TrainConfig {
   std::string device = "auto";     // auto | cpu | cuda | cuda:N
   std::string out_dir = "runs/default";
   std::string init_checkpoint;     // start the networks from this checkpoint (fine-tuning)
+  std::string oracle = "none";     // none | pose: the true motion (snippets' _pose.txt) replaces PoseExpNet's
+  double oracle_scale = 0.05;      // network units per metre of the true translation (depths of 2-200 m at
+                                   // disparities 10-0.1, DispNet's 10 sigmoid + 0.01 away from its saturation)
   int64_t log_every = 50;          // loss terms to CSV/JSONL/TensorBoard
   int64_t image_every = 1000;      // TensorBoard images (0: never)
   int64_t val_every = 5000;        // validation loss (0: never)
@@ -76,12 +80,25 @@ struct TrainConfig {
   double dist_timeout_s = 300;     // a rank missing, dead or hung this long stops the others
 };
 
+// The learning curve: a held-out evaluation every `every` steps, with the
+// same code as eval-depth / eval-pose, logged to metrics.csv, metrics.jsonl,
+// heldout.csv and TensorBoard.
+struct HeldOutConfig {
+  int64_t every = 0;               // steps between evaluations (0: never); a multiple of train.log_every
+  std::string kitti_dir;           // depth: the KITTI raw root the test list resolves against
+  std::string test_files;          // depth: an Eigen-format test list (velodyne ground truth)
+  std::string train_files;         // depth: frames whose mean ground-truth depth is the baseline ("": none)
+  std::string odometry_dir;        // pose: a KITTI odometry root (sequences/, poses/); "": no pose curve
+  std::string sequence = "09";     // pose: the sequence, data.seq_length-frame snippets
+};
+
 struct Config {
   DataConfig data;
   ModelConfig model;
   LossConfig loss;
   OptimConfig optim;
   TrainConfig train;
+  HeldOutConfig eval;
 
   // Throws sfm::Error naming `origin` and the key path of the first bad value.
   void validate(const std::string& origin) const;

@@ -178,6 +178,22 @@ Sample SnippetDataset::get(size_t index, uint64_t seed, int64_t epoch) const {
     if (f != mid) srcs.push_back(frames[f]);
   out.sources = torch::stack(srcs, 0);
   out.K = K.to(torch::kFloat);
+  // The true motion, where prepare wrote it (synthetic data): the crop and
+  // scale leave it unchanged; a flip mirrors it (F T F, F = diag(-1, 1, 1)).
+  const std::string pose_path = (fs::path(root_) / items_.at(index).first / (items_.at(index).second + "_pose.txt")).string();
+  if (fs::exists(pose_path)) {
+    const auto rows = read_number_rows(pose_path, 12);
+    if (static_cast<int64_t>(rows.size()) != seq_length_ - 1) {
+      fail(pose_path, "expected " + std::to_string(seq_length_ - 1) + " lines (one 3x4 src_from_tgt per source), got " +
+                          std::to_string(rows.size()));
+    }
+    auto T = torch::empty({seq_length_ - 1, 3, 4}, torch::kDouble);
+    auto t = T.accessor<double, 3>();
+    for (size_t k = 0; k < rows.size(); ++k)
+      for (int e = 0; e < 12; ++e) t[static_cast<int64_t>(k)][e / 4][e % 4] = rows[k][static_cast<size_t>(e)];
+    if (flip) T = T * torch::tensor({{1.0, -1.0, -1.0, -1.0}, {-1.0, 1.0, 1.0, 1.0}, {-1.0, 1.0, 1.0, 1.0}}, torch::kDouble);
+    out.gt_pose = T.to(torch::kFloat);
+  }
   return out;
 }
 
@@ -188,11 +204,19 @@ Batch collate(std::vector<Sample> samples, std::vector<int64_t> indices) {
     s.push_back(x.sources);
     k.push_back(x.K);
   }
-  return Batch{torch::stack(t), torch::stack(s), torch::stack(k), std::move(indices)};
+  Batch b{torch::stack(t), torch::stack(s), torch::stack(k), std::move(indices), {}};
+  const bool all_posed = std::all_of(samples.begin(), samples.end(), [](const Sample& x) { return x.gt_pose.defined(); });
+  if (all_posed) {
+    std::vector<torch::Tensor> p;
+    for (auto& x : samples) p.push_back(x.gt_pose);
+    b.gt_pose = torch::stack(p);
+  }
+  return b;
 }
 
 Batch Batch::to(const torch::Device& device) const {
-  return Batch{target.to(device), sources.to(device), K.to(device), indices};
+  return Batch{target.to(device), sources.to(device), K.to(device), indices,
+               gt_pose.defined() ? gt_pose.to(device) : torch::Tensor()};
 }
 
 ThreadPool::ThreadPool(size_t threads) {

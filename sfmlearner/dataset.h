@@ -31,6 +31,7 @@ struct Sample {
   torch::Tensor target;   // [3,H,W] in [-1, 1]
   torch::Tensor sources;  // [N,3,H,W], frames before then after the target, time order
   torch::Tensor K;        // [3,3] intrinsics at H x W
+  torch::Tensor gt_pose;  // [N,3,4] true src_from_tgt (the snippet's _pose.txt), undefined without one
 };
 
 struct Batch {
@@ -38,6 +39,7 @@ struct Batch {
   torch::Tensor sources;  // [B,N,3,H,W]
   torch::Tensor K;        // [B,3,3]
   std::vector<int64_t> indices;  // dataset indices, for logs and sharding checks
+  torch::Tensor gt_pose;  // [B,N,3,4] where every snippet has its true poses; else undefined
   Batch to(const torch::Device& device) const;
 };
 

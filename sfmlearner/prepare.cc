@@ -44,6 +44,9 @@ struct Sequence {
   int full_width = 0, full_height = 0;
   int stride = 1;          // snippet frames t + k * stride (Cityscapes: every second frame)
   int resize_height = 0;   // resize to this height, then keep the top `height` rows (0: no crop)
+  // world_from_cam per kept frame where the data has ground truth (the
+  // synthetic world's ground_truth/poses_0X.txt); empty otherwise.
+  std::vector<Eigen::Matrix4d> poses;
 };
 
 // A stable string hash (std::hash differs between standard libraries).
@@ -134,6 +137,17 @@ std::vector<Sequence> kitti_raw_sequences(const PrepareOptions& o, PrepareSummar
         frame_count = static_cast<int64_t>(all.size());
         counted_cam = cam_dir;
         summary.frames += frame_count;
+        // Ground-truth camera poses where the drive has them (synthetic drives
+        // do): carried into the snippets for train.oracle: pose.
+        std::vector<Eigen::Matrix4d> gt_poses;
+        const fs::path gt_file = drive / "ground_truth" / ("poses_" + std::string(cam_dir).substr(6) + ".txt");
+        if (fs::exists(gt_file)) {
+          gt_poses = kitti::read_poses(gt_file.string());
+          if (gt_poses.size() != all.size()) {
+            fail(gt_file.string(), std::to_string(gt_poses.size()) + " poses for the " + std::to_string(all.size()) +
+                                       " frames of " + data.string());
+          }
+        }
         std::vector<bool> is_static(all.size(), false);
         if (o.detect_static == StaticDetection::Flow) {
           is_static = detect_static_by_flow(all, static_cast<int>(o.height), static_cast<int>(o.width), o.static_flow_px);
@@ -156,6 +170,7 @@ std::vector<Sequence> kitti_raw_sequences(const PrepareOptions& o, PrepareSummar
           }
           s.frames.push_back(all[i]);
           s.ids.push_back(id);
+          if (!gt_poses.empty()) s.poses.push_back(gt_poses[i]);
         }
         if (static_cast<int64_t>(s.frames.size()) < o.seq_length) {
           summary.warnings.push_back(data.string() + ": only " + std::to_string(s.frames.size()) +
@@ -206,14 +221,16 @@ std::vector<Sequence> kitti_odom_sequences(const PrepareOptions& o, PrepareSumma
 // Writes one snippet (wide JPEG + _cam.txt), each through a temporary file:
 // the JPEG is renamed into place last, so its presence marks a complete snippet.
 // frames: already at the output size; K: intrinsics at that size.
+// pose: "" or the _pose.txt text (one src_from_tgt 3x4 row-major line per source).
 void write_snippet_files(const PrepareOptions& o, const fs::path& dir, const std::string& id,
-                         const std::vector<cv::Mat>& frames, const Eigen::Matrix3d& K) {
+                         const std::vector<cv::Mat>& frames, const Eigen::Matrix3d& K, const std::string& pose = "") {
   const int w = static_cast<int>(o.width), h = static_cast<int>(o.height);
   cv::Mat wide(h, w * static_cast<int>(frames.size()), CV_8UC3);
   for (size_t k = 0; k < frames.size(); ++k) frames[k].copyTo(wide(cv::Rect(static_cast<int>(k) * w, 0, w, h)));
   char cam[256];
   std::snprintf(cam, sizeof(cam), "%f,0.,%f,0.,%f,%f,0.,0.,1.\n", K(0, 0), K(0, 2), K(1, 1), K(1, 2));
   write_file_atomic((dir / (id + "_cam.txt")).string(), cam);
+  if (!pose.empty()) write_file_atomic((dir / (id + "_pose.txt")).string(), pose);
   std::vector<uchar> jpg;
   cv::imencode(".jpg", wide, jpg, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
   write_file_atomic((dir / (id + ".jpg")).string(), std::string(jpg.begin(), jpg.end()));
@@ -252,8 +269,22 @@ void write_snippet(const PrepareOptions& o, const Sequence& s, size_t target) {
     }
     frames.push_back(to_output_size(o, img, s.resize_height));
   }
+  std::string pose;
+  if (!s.poses.empty()) {
+    const Eigen::Matrix4d& world_from_tgt = s.poses[target];
+    for (int64_t k = -half; k <= half; ++k) {
+      if (k == 0) continue;
+      const Eigen::Matrix4d src_from_tgt = s.poses[target + k * s.stride].inverse() * world_from_tgt;
+      char line[400];
+      std::snprintf(line, sizeof(line), "%.9g %.9g %.9g %.9g %.9g %.9g %.9g %.9g %.9g %.9g %.9g %.9g\n",
+                    src_from_tgt(0, 0), src_from_tgt(0, 1), src_from_tgt(0, 2), src_from_tgt(0, 3), src_from_tgt(1, 0),
+                    src_from_tgt(1, 1), src_from_tgt(1, 2), src_from_tgt(1, 3), src_from_tgt(2, 0), src_from_tgt(2, 1),
+                    src_from_tgt(2, 2), src_from_tgt(2, 3));
+      pose += line;
+    }
+  }
   write_snippet_files(o, fs::path(o.output_dir) / s.name, s.ids[target], frames,
-                      output_intrinsics(o, s.K, s.full_width, s.full_height, s.resize_height));
+                      output_intrinsics(o, s.K, s.full_width, s.full_height, s.resize_height), pose);
 }
 
 // Cityscapes: leftImg8bit_sequence/<split>/<city>/<city>_<seq>_<frame>_leftImg8bit.png

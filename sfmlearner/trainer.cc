@@ -2,6 +2,8 @@
 
 #include "sfmlearner/distributed.h"
 
+#include "geometry/transforms.h"
+
 #include <ATen/core/Generator.h>
 #include <ATen/CPUGeneratorImpl.h>
 #include <opencv2/core.hpp>
@@ -23,6 +25,7 @@
 
 #include "sfmlearner/error.h"
 #include "sfmlearner/fault.h"
+#include "sfmlearner/heldout.h"
 #include "sfmlearner/tensorboard.h"
 #include "sfmlearner/text_io.h"
 #include "sfmlearner/visualize.h"
@@ -64,11 +67,27 @@ StepResult Trainer::compute_losses(const Batch& batch) {
   const int64_t b = batch.target.size(0), n = batch.sources.size(1);
   const auto disp = disp_net_->forward(batch.target);
   const auto stacked = batch.sources.reshape({b, 3 * n, batch.target.size(2), batch.target.size(3)});
-  const auto pe = pose_net_->forward(batch.target, stacked);
+  models::PoseExpOutput pe;
+  if (config_.train.oracle == "pose") {
+    // The ablation "does DispNet learn depth when the motion is right": the
+    // true motion stands in for PoseExpNet's, which is not run.
+    if (!batch.gt_pose.defined()) {
+      throw Error("train.oracle: pose needs the true motion in every snippet (<frame>_pose.txt, written by prepare "
+                  "where the data has ground-truth poses, as the synthetic world does)");
+    }
+    // In metres the depths would sit where DispNet's sigmoid saturates: the
+    // translation is scaled to the network's units (train.oracle_scale).
+    auto v = geometry::mat_to_pose_vec(batch.gt_pose.reshape({b * n, 3, 4}));
+    v.narrow(1, 0, 3).mul_(config_.train.oracle_scale);
+    pe.pose = v.reshape({b, n, 6});
+  } else {
+    pe = pose_net_->forward(batch.target, stacked);
+  }
   StepResult r;
   r.terms = losses::sfm_loss(batch.target, batch.sources, batch.K, disp.disparities, pe.pose, pe.exp_logits,
                              loss_options_);
   r.disparity = disp.disparities[0].detach();
+  r.pose = pe.pose.detach();
   if (!pe.exp_logits.empty()) r.explainability = models::explainability_mask(pe.exp_logits[0]).detach();
   return r;
 }
@@ -333,8 +352,8 @@ class ScheduleHook : public Hook {
 // Loss terms to metrics.csv / metrics.jsonl / TensorBoard, and the progress display.
 class LogHook : public Hook {
  public:
-  LogHook(bool write_files, bool progress, TrainSummary& summary)
-      : write_files_(write_files), progress_(progress), tty_(::isatty(2)), summary_(summary) {}
+  LogHook(bool write_files, bool progress, TrainSummary& summary, const HeldOutHook* heldout)
+      : write_files_(write_files), progress_(progress), tty_(::isatty(2)), summary_(summary), heldout_(heldout) {}
 
   void before_train(Trainer& t) override {
     const fs::path dir = t.config().train.out_dir;
@@ -351,8 +370,12 @@ class LogHook : public Hook {
     csv_.open(csv_path_, std::ios::app);
     jsonl_.open(jsonl_path_, std::ios::app);
     if (!csv_ || !jsonl_) fail(csv_path_.string(), "cannot open log for writing (read-only folder?)");
-    if (fresh) csv_ << "step,total,photometric,explainability,smoothness,lr,steps_per_s,disp_mean,disp_saturated\n";
+    if (fresh) {
+      csv_ << "step,total,photometric,explainability,smoothness,lr,steps_per_s,disp_mean,disp_saturated,trans_mean,"
+              "heldout_abs_rel,heldout_a1,heldout_ate\n";
+    }
     events_ = std::make_unique<EventWriter>(dir.string());
+    if (heldout_ && heldout_->latest().step == t.step()) log_held_out(heldout_->latest());
   }
 
   void after_step(Trainer& t, const StepResult& r, const Batch& batch) override {
@@ -360,11 +383,15 @@ class LogHook : public Hook {
     // The disparity's distribution is logged too: a network whose disparity
     // saturates at 10.01 has collapsed to a constant depth.
     const auto disp = r.disparity.detach();
+    // So is the predicted translation's mean length: until it grows, the
+    // photometric term cannot tell near from far.
+    const auto trans = r.pose.narrow(2, 0, 3).norm(2, 2).mean().to(disp.dtype());
     window_.push_back(torch::stack({r.terms.total.detach(), r.terms.photometric.detach(),
                                     r.terms.explainability.detach(), r.terms.smoothness.detach(), disp.mean(),
-                                    disp.gt(9.9).to(disp.dtype()).mean()}));
+                                    disp.gt(9.9).to(disp.dtype()).mean(), trans}));
     const bool last = r.step == c.steps;
-    if (r.step % c.log_every == 0 || last) flush_window(t, r);
+    // The first step gets its own row: the curves start at the untrained networks.
+    if (r.step % c.log_every == 0 || last || r.step == 1) flush_window(t, r);
     if (write_files_ && c.image_every > 0 && (r.step % c.image_every == 0 || r.step == 1)) log_images(t, r, batch);
     if (progress_ && tty_) draw_bar(t, r.step);
   }
@@ -384,7 +411,9 @@ class LogHook : public Hook {
     last_ = now;
     rate_ = dt > 0 ? n / dt : 0;
     const double total = mean[0].item<double>(), photo = mean[1].item<double>(), expl = mean[2].item<double>(),
-                 smooth = mean[3].item<double>(), disp_mean = mean[4].item<double>(), disp_sat = mean[5].item<double>();
+                 smooth = mean[3].item<double>(), disp_mean = mean[4].item<double>(), disp_sat = mean[5].item<double>(),
+                 trans = mean[6].item<double>();
+    const HeldOutPoint* h = heldout_ && heldout_->latest().step == r.step ? &heldout_->latest() : nullptr;
     if (!have_first_) {
       summary_.first_photometric = photo;
       summary_.first_total = total;
@@ -393,16 +422,32 @@ class LogHook : public Hook {
     summary_.last_photometric = photo;
     summary_.last_total = total;
     if (write_files_) {
-      char row[400];
-      std::snprintf(row, sizeof(row), "%lld,%.7g,%.7g,%.7g,%.7g,%.6g,%.4g,%.5g,%.4g\n", static_cast<long long>(r.step),
-                    total, photo, expl, smooth, r.lr, rate_, disp_mean, disp_sat);
+      // Held-out columns are filled at the steps the curve was evaluated.
+      auto num = [](bool has, double v) {
+        char b[32];
+        std::snprintf(b, sizeof(b), "%.6g", v);
+        return has ? std::string(b) : std::string();
+      };
+      const bool hd = h && h->has_depth, hp = h && h->has_pose;
+      const std::string ho_csv = h ? num(hd, h->depth.abs_rel) + "," + num(hd, h->depth.a1) + "," + num(hp, h->ate.mean)
+                                   : std::string(",,");
+      std::string ho_json;
+      if (hd) ho_json += ", \"heldout_abs_rel\": " + num(hd, h->depth.abs_rel) + ", \"heldout_a1\": " + num(hd, h->depth.a1);
+      if (hp) ho_json += ", \"heldout_ate\": " + num(hp, h->ate.mean);
+      char row[600];
+      std::snprintf(row, sizeof(row), "%lld,%.7g,%.7g,%.7g,%.7g,%.6g,%.4g,%.5g,%.4g,%.5g,%s\n",
+                    static_cast<long long>(r.step), total, photo, expl, smooth, r.lr, rate_, disp_mean, disp_sat, trans,
+                    ho_csv.c_str());
       csv_ << row << std::flush;
       std::snprintf(row, sizeof(row),
                     "{\"step\": %lld, \"total\": %.7g, \"photometric\": %.7g, \"explainability\": %.7g, "
                     "\"smoothness\": %.7g, \"lr\": %.6g, \"steps_per_s\": %.4g, \"disp_mean\": %.5g, "
-                    "\"disp_saturated\": %.4g}\n",
-                    static_cast<long long>(r.step), total, photo, expl, smooth, r.lr, rate_, disp_mean, disp_sat);
+                    "\"disp_saturated\": %.4g, \"trans_mean\": %.5g%s}\n",
+                    static_cast<long long>(r.step), total, photo, expl, smooth, r.lr, rate_, disp_mean, disp_sat, trans,
+                    ho_json.c_str());
       jsonl_ << row << std::flush;
+      if (h) log_held_out(*h);
+      events_->add_scalar("pose/translation_mean", static_cast<float>(trans), r.step);
       events_->add_scalar("loss/total", static_cast<float>(total), r.step);
       events_->add_scalar("loss/photometric", static_cast<float>(photo), r.step);
       events_->add_scalar("loss/explainability", static_cast<float>(expl), r.step);
@@ -418,6 +463,15 @@ class LogHook : public Hook {
                    "disparity mean {:.2f}  {:.2f} steps/s  ETA {}",
                    r.step, t.config().train.steps, total, photo, expl, smooth, disp_mean, rate_, format_duration(eta));
     }
+  }
+
+  void log_held_out(const HeldOutPoint& h) {
+    if (h.has_depth) {
+      events_->add_scalar("heldout/abs_rel", static_cast<float>(h.depth.abs_rel), h.step);
+      events_->add_scalar("heldout/a1", static_cast<float>(h.depth.a1), h.step);
+    }
+    if (h.has_pose) events_->add_scalar("heldout/ate", static_cast<float>(h.ate.mean), h.step);
+    events_->flush();
   }
 
   void draw_bar(Trainer& t, int64_t step) {
@@ -448,6 +502,7 @@ class LogHook : public Hook {
 
   bool write_files_, progress_, tty_;
   TrainSummary& summary_;
+  const HeldOutHook* heldout_;
   fs::path csv_path_, jsonl_path_;
   std::ofstream csv_, jsonl_;
   std::unique_ptr<EventWriter> events_;
@@ -617,7 +672,15 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options, 
   summary.start_step = trainer.step();
   std::vector<std::unique_ptr<Hook>> hooks;
   hooks.push_back(std::make_unique<ScheduleHook>());
-  hooks.push_back(std::make_unique<LogHook>(options.is_main_rank, options.progress && options.is_main_rank, summary));
+  // The held-out evaluation runs before the log hook, which logs its numbers at the same step.
+  HeldOutHook* heldout = nullptr;
+  if (config.eval.every > 0 && options.is_main_rank) {
+    auto h = std::make_unique<HeldOutHook>(/*write_files=*/true);
+    heldout = h.get();
+    hooks.push_back(std::move(h));
+  }
+  hooks.push_back(
+      std::make_unique<LogHook>(options.is_main_rank, options.progress && options.is_main_rank, summary, heldout));
   if (val_set) hooks.push_back(std::make_unique<ValidationHook>(val_set, options.is_main_rank, summary));
   if (options.is_main_rank) hooks.push_back(std::make_unique<CheckpointHook>());
 

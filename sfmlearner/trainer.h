@@ -28,6 +28,7 @@ struct StepResult {
   losses::LossTerms terms;
   torch::Tensor disparity;       // [B,1,H,W] full-resolution disparity (detached)
   torch::Tensor explainability;  // [B,N,H,W] masks (detached), undefined without them
+  torch::Tensor pose;            // [B,N,6] predicted target -> source motion (detached)
   double lr = 0;
 };
 

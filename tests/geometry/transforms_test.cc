@@ -102,3 +102,22 @@ TEST(Transforms, ShapeErrorsNameTheArgument) {
 
 }  // namespace
 }  // namespace sfm::geometry
+
+namespace sfm::geometry {
+namespace {
+
+// The oracle pose (train.oracle: pose) feeds ground-truth transforms to the
+// loss as pose vectors: the conversion must invert pose_vec_to_mat exactly.
+TEST(Transforms, MatToPoseVecInvertsPoseVecToMat) {
+  torch::manual_seed(3);
+  auto v = torch::rand({64, 6}, torch::kDouble) * 2 - 1;
+  v.narrow(1, 3, 3).mul_(1.5);  // rx, rz in (-1.5, 1.5); ry inside (-pi/2, pi/2)
+  const auto T = pose_vec_to_mat(v);
+  const auto back = mat_to_pose_vec(T);
+  EXPECT_LT((back - v).abs().max().item<double>(), 1e-12);
+  EXPECT_LT((mat_to_pose_vec(to_homogeneous(T)) - v).abs().max().item<double>(), 1e-12);
+  EXPECT_LT((pose_vec_to_mat(back) - T).abs().max().item<double>(), 1e-12);
+}
+
+}  // namespace
+}  // namespace sfm::geometry

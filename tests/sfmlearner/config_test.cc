@@ -58,6 +58,16 @@ TEST(Config, UnknownKeysWrongTypesAndRangesNameTheKeyPath) {
   EXPECT_NE(error_of("optim:\n  schedule: warp\n").find("optim.schedule"), std::string::npos);
   EXPECT_NE(error_of("train:\n  device: tpu\n").find("train.device"), std::string::npos);
   EXPECT_NE(error_of("train:\n  seed: -1\n").find("train.seed"), std::string::npos);
+  // The learning curve: a held-out evaluation needs something to evaluate, at logged steps.
+  EXPECT_NE(error_of("eval:\n  every: 100\n").find("key 'eval.every': expected eval.test_files (depth) or "
+                                                   "eval.odometry_dir (pose)"),
+            std::string::npos);
+  EXPECT_NE(error_of("train:\n  log_every: 50\neval:\n  every: 120\n  odometry_dir: /o\n")
+                .find("key 'eval.every': expected a multiple of train.log_every (50), got 120"),
+            std::string::npos);
+  EXPECT_NE(error_of("eval:\n  test_files: t.txt\n").find("key 'eval.kitti_dir'"), std::string::npos);
+  EXPECT_NE(error_of("eval:\n  evry: 5\n").find("key 'eval.evry': unknown key"), std::string::npos);
+  EXPECT_NE(error_of("model:\n  pose_width: -1\n").find("key 'model.pose_width'"), std::string::npos);
   EXPECT_NE(error_of("data: [1, 2]\n").find("key 'data': expected a mapping"), std::string::npos);
   EXPECT_NE(error_of("data:\n  root: [a]\n").find("key 'data.root': expected a string"), std::string::npos);
   EXPECT_NE(error_of("data:\n  root: a\n  : b\n  x: [\n").find("test.yaml:"), std::string::npos);

@@ -4,6 +4,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "sfmlearner/text_io.h"
 #include "sfmlearner/trainer.h"
 #include "tests/synthetic_snippets.h"
 #include "tests/test_util.h"
@@ -49,7 +50,7 @@ TEST(TrainCli, PhotometricLossFallsWithinAFewHundredSteps) {
   const auto r = run_cli("--threads 2 train --config " + cfg + " --out " + (dir / "run").string() + " --no-progress");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const auto col = photometric_column(dir / "run" / "metrics.csv");
-  ASSERT_EQ(col.size(), 10u);
+  ASSERT_EQ(col.size(), 11u);  // step 1 (the untrained networks), then every 25 steps
   std::printf("photometric loss: first window %.4f, last window %.4f\n", col.front().second, col.back().second);
   EXPECT_LT(col.back().second, 0.6 * col.front().second);
   for (const char* f : {"config.yaml", "metrics.jsonl", "val.csv", "best.pt", "ckpt_00000250.pt"}) {
@@ -89,6 +90,115 @@ TEST(TrainCli, ResumeThroughTheCommandLineIsBitExact) {
   };
   const auto a = params(dir / "a" / "ckpt_00000008.pt"), b = params(dir / "b" / "ckpt_00000008.pt");
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i])) << i;
+}
+
+std::vector<std::vector<std::string>> csv_rows(const std::filesystem::path& csv) {
+  std::ifstream in(csv);
+  std::string line;
+  std::vector<std::vector<std::string>> rows;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) cells.push_back(cell);
+    if (!line.empty() && line.back() == ',') cells.push_back("");
+    rows.push_back(cells);
+  }
+  return rows;
+}
+
+// The learning curve: eval.* names a held-out test list and odometry
+// sequence; the trainer scores its networks on them with eval-depth's and
+// eval-pose's code at step 0 and every eval.every steps.
+TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 12, 5, 64, 208);
+  ASSERT_EQ(run_cli("synth --out " + (dir / "raw").string() +
+                    " --frames 12 --width 416 --height 128 --cameras 2 --drive 7 --trajectory drive --seed 3")
+                .exit_code,
+            0);
+  ASSERT_EQ(run_cli("synth --out " + (dir / "odom").string() +
+                    " --layout kitti_odometry --sequence 00 --frames 12 --width 416 --height 128 --cameras 2 "
+                    "--trajectory drive --seed 4")
+                .exit_code,
+            0);
+  auto frames = [&](std::initializer_list<int> fs) {
+    std::string s;
+    char b[128];
+    for (int f : fs) {
+      std::snprintf(b, sizeof(b), "2011_09_26/2011_09_26_drive_0007_sync/image_02/data/%010d.png\n", f);
+      s += b;
+    }
+    return s;
+  };
+  std::ofstream(dir / "test.txt") << frames({3, 6, 9});
+  std::ofstream(dir / "train.txt") << frames({0, 4, 8, 11});
+  const auto cfg = write_config(
+      dir, "data: {root: " + (dir / "data").string() + ", seq_length: 5, height: 64, width: 208, num_workers: 0}\n"
+           "model: {width: 0.25}\nloss: {exp_weight: 0}\noptim: {batch_size: 2}\n"
+           "train: {steps: 6, device: cpu, log_every: 2, checkpoint_every: 3, val_every: 0, image_every: 0}\n"
+           "eval: {every: 2, kitti_dir: " + (dir / "raw").string() + ", test_files: " + (dir / "test.txt").string() +
+           ", train_files: " + (dir / "train.txt").string() + ", odometry_dir: " + (dir / "odom").string() +
+           ", sequence: '00'}\n");
+  const auto run = dir / "run";
+  const auto r = run_cli("train --config " + cfg + " --out " + run.string() + " --no-progress");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("step 0: held-out depth abs_rel"), std::string::npos) << r.output;
+
+  const auto rows = csv_rows(run / "heldout.csv");
+  ASSERT_EQ(rows.size(), 5u);  // header, steps 0, 2, 4, 6
+  EXPECT_EQ(rows[0][0], "step");
+  EXPECT_EQ(rows[0][1], "abs_rel");
+  EXPECT_EQ(rows[0][8], "ate");
+  for (size_t i = 1; i < rows.size(); ++i) {
+    ASSERT_EQ(rows[i].size(), 11u) << i;
+    EXPECT_EQ(std::stoll(rows[i][0]), 2 * static_cast<int64_t>(i - 1));
+    const double abs_rel = std::stod(rows[i][1]), a1 = std::stod(rows[i][5]), ate = std::stod(rows[i][8]);
+    EXPECT_GT(abs_rel, 0.0);
+    EXPECT_LT(abs_rel, 3.0);
+    EXPECT_GE(a1, 0.0);
+    EXPECT_LE(a1, 1.0);
+    EXPECT_GT(ate, 0.0);
+  }
+  // metrics.csv carries the same numbers at the evaluated steps, and none at step 1.
+  const auto metrics = csv_rows(run / "metrics.csv");
+  ASSERT_EQ(metrics.size(), 5u);  // header, steps 1, 2, 4, 6
+  EXPECT_EQ(metrics[0][9], "trans_mean");
+  EXPECT_EQ(metrics[0][10], "heldout_abs_rel");
+  EXPECT_EQ(metrics[0][12], "heldout_ate");
+  EXPECT_EQ(metrics[1][0], "1");
+  EXPECT_TRUE(metrics[1][10].empty());
+  EXPECT_GT(std::stod(metrics[1][9]), 0.0);  // the predicted translation's mean length, from the first step
+  for (size_t i = 2; i < metrics.size(); ++i) {
+    EXPECT_EQ(metrics[i][0], rows[i][0]);
+    EXPECT_NEAR(std::stod(metrics[i][10]), std::stod(rows[i][1]), 1e-5);
+    EXPECT_NEAR(std::stod(metrics[i][12]), std::stod(rows[i][8]), 1e-5);
+  }
+  // The same code as the eval commands: eval-depth and eval-pose on the last
+  // checkpoint give the last row's numbers.
+  const auto ed = run_cli("eval-depth --kitti-dir " + (dir / "raw").string() + " --test-files " +
+                          (dir / "test.txt").string() + " --checkpoint " + (run / "ckpt_00000006.pt").string() +
+                          " --out " + (dir / "ed").string());
+  ASSERT_EQ(ed.exit_code, 0) << ed.output;
+  const auto ed_json = read_text_file((dir / "ed" / "summary.json").string());
+  const double ed_abs_rel = std::stod(ed_json.substr(ed_json.find("\"abs_rel\":") + 10));
+  EXPECT_NEAR(ed_abs_rel, std::stod(rows[4][1]), 1e-5);
+  const auto ep = run_cli("eval-pose --odometry-dir " + (dir / "odom").string() + " --sequence 00 --checkpoint " +
+                          (run / "ckpt_00000006.pt").string() + " --out " + (dir / "ep").string());
+  ASSERT_EQ(ep.exit_code, 0) << ep.output;
+  const auto ep_json = read_text_file((dir / "ep" / "summary.json").string());
+  EXPECT_NEAR(std::stod(ep_json.substr(ep_json.find("\"ate_mean\":") + 11)), std::stod(rows[4][8]), 1e-5);
+  const auto baselines = read_text_file((run / "heldout_baselines.json").string());
+  EXPECT_NE(baselines.find("\"mean_depth\""), std::string::npos) << baselines;
+  EXPECT_NE(baselines.find("\"mean_odometry\""), std::string::npos) << baselines;
+
+  // A resumed run continues the curve without repeating a step.
+  const auto more = run_cli("train --config " + cfg + " --out " + run.string() + " --resume --set train.steps=8");
+  ASSERT_EQ(more.exit_code, 0) << more.output;
+  const auto after = csv_rows(run / "heldout.csv");
+  ASSERT_EQ(after.size(), 6u);  // steps 0, 2, 4, 6, 8
+  EXPECT_EQ(after[5][0], "8");
+  EXPECT_EQ(after[4][0], "6");
 }
 
 TEST(TrainCli, BadConfigsGiveOneLineErrorsWithTheKeyPath) {
@@ -135,6 +245,68 @@ TEST(TrainCli, OneCorruptImageFailsFastByDefaultAndIsSkippedAndCountedOnRequest)
       << r.output;
   EXPECT_NE(r.output.find("skipped 1 unreadable snippet(s) (data.on_bad_sample: skip)"), std::string::npos) << r.output;
   EXPECT_TRUE(std::filesystem::exists(dir / "skip" / "ckpt_00000008.pt"));
+}
+
+}  // namespace
+}  // namespace sfm
+
+namespace sfm {
+namespace {
+
+// train.oracle: pose. prepare carries the synthetic world's true poses into
+// each snippet (<frame>_pose.txt: src_from_tgt per source), and training
+// then warps with the true motion in metres instead of PoseExpNet's.
+TEST(TrainCli, PoseOracleTrainsWithTheTrueMotionFromThePreparedSnippets) {
+  TempDir dir;
+  ASSERT_EQ(run_cli("synth --out " + (dir / "raw").string() +
+                    " --frames 10 --width 416 --height 128 --cameras 2 --drive 1 --trajectory straight --speed 1.0 "
+                    "--no-velodyne")
+                .exit_code,
+            0);
+  const auto prep = run_cli("prepare --dataset kitti_raw_eigen --input " + (dir / "raw").string() + " --output " +
+                            (dir / "data").string() + " --seq-length 3 --height 64 --width 208 --cameras 2");
+  ASSERT_EQ(prep.exit_code, 0) << prep.output;
+  // Straight ahead at 1 m per frame: the previous frame sees the target's
+  // points 1 m farther (+z), the next 1 m nearer.
+  const auto snippet = dir / "data" / "2011_09_26_drive_0001_sync_02";
+  const auto rows = read_number_rows((snippet / "0000000004_pose.txt").string(), 12);
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_NEAR(rows[0][11], 1.0, 1e-6);
+  EXPECT_NEAR(rows[1][11], -1.0, 1e-6);
+  EXPECT_NEAR(rows[0][0], 1.0, 1e-9);
+  EXPECT_NEAR(rows[0][3], 0.0, 1e-9);
+
+  const std::string base = "data: {root: " + (dir / "data").string() +
+                           ", height: 64, width: 208, num_workers: 0}\nmodel: {width: 0.25}\nloss: {exp_weight: 0}\n"
+                           "optim: {batch_size: 2}\ntrain: {steps: 2, device: cpu, log_every: 1, val_every: 0, "
+                           "image_every: 0, checkpoint_every: 2";
+  auto trans_mean_at_step_1 = [&](const std::string& out) {
+    const auto rows = csv_rows(dir / out / "metrics.csv");
+    EXPECT_EQ(rows.at(0).at(9), "trans_mean");
+    return std::stod(rows.at(1).at(9));
+  };
+  const auto oracle = run_cli("train --config " + write_config(dir, base + ", oracle: pose}\n") + " --out " +
+                              (dir / "oracle").string() + " --no-progress");
+  ASSERT_EQ(oracle.exit_code, 0) << oracle.output;
+  EXPECT_NEAR(trans_mean_at_step_1("oracle"), 0.05, 1e-5);  // every source is 1 m away, 0.05 units per metre
+  const auto metric = run_cli("train --config " + write_config(dir, base + ", oracle: pose, oracle_scale: 1}\n") +
+                              " --out " + (dir / "metric").string() + " --no-progress");
+  ASSERT_EQ(metric.exit_code, 0) << metric.output;
+  EXPECT_NEAR(trans_mean_at_step_1("metric"), 1.0, 1e-4);
+  const auto learned = run_cli("train --config " + write_config(dir, base + "}\n") + " --out " +
+                               (dir / "learned").string() + " --no-progress");
+  ASSERT_EQ(learned.exit_code, 0) << learned.output;
+  EXPECT_LT(trans_mean_at_step_1("learned"), 0.1);  // the untrained pose network: near zero
+
+  // Snippets without true poses: a one-line error that says where they come from.
+  sfm::testing::write_synthetic_snippets(dir / "plain", 6, 3, 64, 208);
+  const auto cfg = write_config(dir, "data: {root: " + (dir / "plain").string() +
+                                         ", height: 64, width: 208, num_workers: 0}\nmodel: {width: 0.25}\n"
+                                         "train: {steps: 2, device: cpu, oracle: pose}\n");
+  const auto bad = run_cli("train --config " + cfg + " --out " + (dir / "bad").string() + " --no-progress");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.output.find("error: train.oracle: pose needs the true motion in every snippet"), std::string::npos)
+      << bad.output;
 }
 
 }  // namespace
