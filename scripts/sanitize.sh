@@ -33,12 +33,12 @@ fi
 
 t1=$(date +%s)
 if [[ $stage == all || $stage == test ]]; then
-  # Every test but three long runs that only repeat, for minutes under the
+  # Every test but four long runs that only repeat, for minutes under the
   # sanitizers, code the rest already exercises: the demo end to end, the
-  # 250-step learning check and the install + consumer build (whose project
-  # is not built with the sanitizers).
+  # demo's learning check, the 250-step learning check and the install +
+  # consumer build (whose project is not built with the sanitizers).
   ctest --test-dir "$B" --output-on-failure -j "$(nproc)" --timeout 1200 \
-    -E '^(DemoCli\.ShortDemoRunsEndToEndAndReusesItsData|TrainCli\.PhotometricLossFallsWithinAFewHundredSteps|Install\.AConsumerProjectFindsLinksAndRuns)$'
+    -E '^(DemoCli\.ShortDemoRunsEndToEndAndReusesItsData|DemoLearning\..*|TrainCli\.PhotometricLossFallsWithinAFewHundredSteps|Install\.AConsumerProjectFindsLinksAndRuns)$'
   echo "sanitize: unit tests took $(( $(date +%s) - t1 )) s"
 fi
 

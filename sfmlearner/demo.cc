@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <sstream>
 
 #include "sfmlearner/config.h"
 #include "sfmlearner/error.h"
@@ -27,6 +28,7 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr int kTestDrive = 90;
+constexpr int kMovingCars = 3;
 
 std::string drive_name(int d) {
   char b[64];
@@ -40,56 +42,101 @@ std::string frame_line(int drive, int frame) {
   return b;
 }
 
-// Generates the world once: a marker file records what was generated.
-void synthesise(const DemoOptions& o, const fs::path& world, const fs::path& odom) {
-  const std::string what = "v1 drives " + std::to_string(o.train_drives) + " frames " +
-                           std::to_string(o.frames_per_drive) + " test " + std::to_string(o.test_frames) + " odom " +
-                           std::to_string(o.odometry_frames) + " size " + std::to_string(o.image_width) + "x" +
-                           std::to_string(o.image_height) + " speed " + std::to_string(o.speed) + "\n";
-  const fs::path marker = world / "synth_complete.txt";
-  if (fs::exists(marker) && read_text_file(marker.string()) == what) {
-    spdlog::info("demo: reusing the synthetic world in {}", world.string());
-    return;
+// Each cached stage (world, snippets, training run) is keyed by what produced
+// it: a stage whose key changed is redone from scratch, never reused.
+bool stage_is_current(const fs::path& folder, const std::string& key_file, const std::string& key,
+                      const char* what) {
+  const fs::path marker = folder / key_file;
+  if (fs::exists(marker) && read_text_file(marker.string()) == key) {
+    spdlog::info("demo: reusing the {} in {} (made with the same options)", what, folder.string());
+    return true;
   }
-  const char* trajectories[] = {"straight", "curved", "stop_and_go"};
+  if (fs::exists(folder)) {
+    spdlog::info("demo: the {} in {} was made with other options (or not finished): making it again", what,
+                 folder.string());
+    fs::remove_all(folder);
+  }
+  return false;
+}
+
+std::string world_key(const DemoOptions& o) {
+  char b[512];
+  std::snprintf(b, sizeof(b),
+                "world v3: %d training drives x %d frames, test drive %d frames, odometry %d frames, %dx%d, "
+                "trajectory drive, top speed %.3f m/frame, %d moving cars\n",
+                o.train_drives, o.frames_per_drive, o.test_frames, o.odometry_frames, o.image_width, o.image_height,
+                o.speed, kMovingCars);
+  return b;
+}
+
+// The world: training drives, a held-out test drive and an odometry sequence,
+// each a seeded KITTI-like drive (speeds 0 to the top speed, stops, bends, turns).
+void synthesise(const DemoOptions& o, const fs::path& world, const fs::path& odom) {
+  const std::string key = world_key(o);
+  const bool world_ok = stage_is_current(world, "synth_key.txt", key, "synthetic world");
+  const bool odom_ok = stage_is_current(odom, "synth_key.txt", key, "synthetic odometry sequence");
   auto base = [&] {
     synth::SynthOptions s;
     s.width = o.image_width;
     s.height = o.image_height;
     s.cameras = {2};
     s.threads = o.threads;
-    s.moving_cars = 2;
+    s.moving_cars = kMovingCars;
     s.speed = o.speed;
+    s.trajectory = "drive";
     return s;
   };
-  for (int d = 1; d <= o.train_drives; ++d) {
-    auto s = base();
-    s.out_dir = world.string();
-    s.drive = d;
-    s.seed = static_cast<uint64_t>(d);
-    s.frames = o.frames_per_drive;
-    s.trajectory = trajectories[(d - 1) % 3];
-    spdlog::info("demo: synthesising training drive {} ({}, {} frames)", d, s.trajectory, s.frames);
-    synth::generate(s);
+  if (!world_ok) {
+    for (int d = 1; d <= o.train_drives; ++d) {
+      auto s = base();
+      s.out_dir = world.string();
+      s.drive = d;
+      s.seed = static_cast<uint64_t>(d);
+      s.frames = o.frames_per_drive;
+      spdlog::info("demo: synthesising training drive {} ({} frames)", d, s.frames);
+      synth::generate(s);
+    }
+    auto t = base();
+    t.out_dir = world.string();
+    t.drive = kTestDrive;
+    t.seed = 1000;  // scenes and a drive not seen in training
+    t.frames = o.test_frames;
+    spdlog::info("demo: synthesising the held-out test drive ({} frames)", t.frames);
+    synth::generate(t);
+    write_file_atomic((world / "synth_key.txt").string(), key);
   }
-  auto t = base();
-  t.out_dir = world.string();
-  t.drive = kTestDrive;
-  t.seed = 1000;  // scenes not seen in training
-  t.frames = o.test_frames;
-  t.trajectory = "curved";
-  spdlog::info("demo: synthesising the held-out test drive ({} frames)", t.frames);
-  synth::generate(t);
-  auto q = base();
-  q.out_dir = odom.string();
-  q.layout = "kitti_odometry";
-  q.sequence = "00";
-  q.seed = 2000;
-  q.frames = o.odometry_frames;
-  q.trajectory = "curved";
-  spdlog::info("demo: synthesising the odometry sequence ({} frames)", q.frames);
-  synth::generate(q);
-  write_file_atomic(marker.string(), what);
+  if (!odom_ok) {
+    auto q = base();
+    q.out_dir = odom.string();
+    q.layout = "kitti_odometry";
+    q.sequence = "00";
+    q.seed = 2000;
+    q.frames = o.odometry_frames;
+    spdlog::info("demo: synthesising the odometry sequence ({} frames)", q.frames);
+    synth::generate(q);
+    write_file_atomic((odom / "synth_key.txt").string(), key);
+  }
+}
+
+std::vector<LearningCurvePoint> read_learning_curve(const fs::path& csv) {
+  std::vector<LearningCurvePoint> out;
+  if (!fs::exists(csv)) return out;
+  std::istringstream in(read_text_file(csv.string()));
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line.rfind("step", 0) == 0) continue;
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) f.push_back(cell);
+    f.resize(11);
+    LearningCurvePoint p;
+    p.step = std::stoll(f[0]);
+    if (!f[1].empty()) p.abs_rel = std::stod(f[1]);
+    if (!f[8].empty()) p.ate = std::stod(f[8]);
+    out.push_back(p);
+  }
+  return out;
 }
 
 cv::Mat depth_colour(const cv::Mat& depth) {
@@ -112,9 +159,26 @@ DemoResult run_demo(const DemoOptions& o) {
   fs::create_directories(pictures);
 
   // The training config first, so a bad config fails before any work.
-  auto overrides = o.overrides;
-  overrides.push_back("data.root=" + prepared.string());
-  overrides.push_back("train.out_dir=" + run.string());
+  // The held-out drive (every fifth frame) and the odometry sequence are the
+  // learning curve's evaluation; the mean-depth baseline comes from the
+  // training drives' scans (every fifth frame).
+  std::string test_list, train_list;
+  for (int f = 2; f + 2 < o.test_frames; f += 5) test_list += frame_line(kTestDrive, f) + "\n";
+  for (int d = 1; d <= o.train_drives; ++d)
+    for (int f = 0; f < o.frames_per_drive; f += 5) train_list += frame_line(d, f) + "\n";
+  fs::create_directories(root);
+  write_file_atomic((root / "test_files.txt").string(), test_list);
+  write_file_atomic((root / "train_files.txt").string(), train_list);
+  auto overrides = std::vector<std::string>{
+      "data.root=" + prepared.string(),
+      "train.out_dir=" + run.string(),
+      "eval.kitti_dir=" + world.string(),
+      "eval.test_files=" + (root / "test_files.txt").string(),
+      "eval.train_files=" + (root / "train_files.txt").string(),
+      "eval.odometry_dir=" + odom.string(),
+      "eval.sequence=00",
+  };
+  overrides.insert(overrides.end(), o.overrides.begin(), o.overrides.end());  // the user's --set wins
   const Config config = load_config(o.config, overrides);
 
   synthesise(o, world, odom);
@@ -130,22 +194,31 @@ DemoResult run_demo(const DemoOptions& o) {
   const std::string test_drive = drive_name(kTestDrive);
   write_file_atomic(scenes.string(), test_drive.substr(0, test_drive.rfind("_sync")) + "\n");  // the scene name
   p.test_scenes = scenes.string();
+  // Static frames go, as the paper's KITTI preparation does (a stop-and-go
+  // drive stands still in some snippets): by the oxts speed.
+  p.detect_static = StaticDetection::Oxts;
+  char prep_key[256];
+  std::snprintf(prep_key, sizeof(prep_key), "snippets v3 (with true poses): %lld frames at %lldx%lld, static frames by oxts < %.2f m/s\n",
+                static_cast<long long>(p.seq_length), static_cast<long long>(p.width), static_cast<long long>(p.height),
+                p.static_speed_mps);
+  const std::string prepare_key = world_key(o) + prep_key;
+  const bool prepared_ok = stage_is_current(prepared, "prepare_key.txt", prepare_key, "training snippets");
   const auto ps = prepare(p);
-  spdlog::info("demo: {} training snippets ({} new), {} validation", ps.train, ps.snippets_written, ps.val);
+  if (!prepared_ok) write_file_atomic((prepared / "prepare_key.txt").string(), prepare_key);
+  spdlog::info("demo: {} training snippets ({} new), {} validation, {} static frames dropped", ps.train,
+               ps.snippets_written, ps.val, ps.static_dropped);
 
+  // The run resumes only a run of the same resolved config on the same snippets.
+  const std::string run_key = prepare_key + to_yaml(config);
   TrainRunOptions tr;
-  tr.resume = !latest_checkpoint(run.string()).empty();
+  tr.resume = stage_is_current(run, "run_key.txt", run_key, "training run") && !latest_checkpoint(run.string()).empty();
+  fs::create_directories(run);
+  write_file_atomic((run / "run_key.txt").string(), run_key);
   const auto ts = run_training(config, tr);
   const std::string ckpt = latest_checkpoint(run.string());
 
-  // Depth: the held-out drive, every other frame; the mean-depth baseline from
-  // the training drives' scans (every fifth frame).
-  std::string test_list, train_list;
-  for (int f = 2; f + 2 < o.test_frames; f += 2) test_list += frame_line(kTestDrive, f) + "\n";
-  for (int d = 1; d <= o.train_drives; ++d)
-    for (int f = 0; f < o.frames_per_drive; f += 5) train_list += frame_line(d, f) + "\n";
-  write_file_atomic((root / "test_files.txt").string(), test_list);
-  write_file_atomic((root / "train_files.txt").string(), train_list);
+  // The learning curve the trainer logged, and the final scores with the eval commands' code.
+  const auto curve = read_learning_curve(run / "heldout.csv");
   eval::EvalDepthOptions ed;
   ed.kitti_dir = world.string();
   ed.test_files = (root / "test_files.txt").string();
@@ -193,6 +266,12 @@ DemoResult run_demo(const DemoOptions& o) {
     cv::imwrite((pictures / name).string(), panel);
   }
 
+  if (!curve.empty()) {
+    draw_learning_curve(curve, depth.baseline.abs_rel, pose_model ? pose.mean_odometry.mean : 0,
+                        (pictures / "learning_curve.png").string(),
+                        "held-out learning curve (" + o.config + ", " + std::to_string(curve.back().step) + " steps)");
+  }
+
   // The table: ours, baselines, and the paper's published KITTI rows for context.
   char b[2048];
   std::string table = "\nDepth, held-out synthetic drive (Eigen protocol, cap 80 m, median scaling, " +
@@ -215,6 +294,51 @@ DemoResult run_demo(const DemoOptions& o) {
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const bool depth_floor = depth.mean.abs_rel <= 0.6 * depth.baseline.abs_rel && depth.mean.a1 > depth.baseline.a1;
   const bool pose_floor = pose_model && pose.ate.mean <= 0.7 * pose.mean_odometry.mean;
+  // How hard the world's baselines are next to KITTI's, and how far the
+  // recipe gets relative to them (the paper: 0.45 x for depth, 0.66 x for pose).
+  std::snprintf(b, sizeof(b),
+                "\nRatios to the baselines: depth abs_rel %.2f x mean depth (paper on KITTI: 0.208 / 0.403 = 0.52 x; "
+                "the floor 0.6 x)",
+                depth.mean.abs_rel / std::max(depth.baseline.abs_rel, 1e-9));
+  table += b;
+  if (pose_model) {
+    std::snprintf(b, sizeof(b), ", pose ATE %.2f x mean odometry (paper on KITTI 09: 0.021 / 0.032 = 0.66 x; the floor 0.7 x)",
+                  pose.ate.mean / std::max(pose.mean_odometry.mean, 1e-9));
+    table += b;
+  }
+  std::snprintf(b, sizeof(b),
+                "\nThe world's baselines next to KITTI's: mean depth abs_rel %.3f (KITTI Eigen 0.403)%s",
+                depth.baseline.abs_rel, pose_model ? "" : "\n");
+  table += b;
+  if (pose_model) {
+    std::snprintf(b, sizeof(b), ", mean odometry ATE %.4f (KITTI 09 0.032)\n", pose.mean_odometry.mean);
+    table += b;
+  }
+  // Is the world as learnable as a street? The same recipe's ratio at 500
+  // steps next to what it reached on the real KITTI drive 0013 (frames 0..97
+  // trained, its Eigen test frames 100..140 scored; docs/EXPERIMENTS.md).
+  for (const auto& c : curve) {
+    if (c.step != 500 || c.abs_rel < 0) continue;
+    std::snprintf(b, sizeof(b),
+                  "At 500 steps: depth abs_rel %.2f x this world's mean-depth baseline (the same recipe on the real "
+                  "drive 0013: 0.56 x after 500 steps)\n",
+                  c.abs_rel / std::max(depth.baseline.abs_rel, 1e-9));
+    table += b;
+  }
+  if (pose_model && pose.negative_scale > 0) {
+    std::snprintf(b, sizeof(b), "Warning: %lld of %lld pose snippets fit with a negative scale (motion backwards)\n",
+                  static_cast<long long>(pose.negative_scale), static_cast<long long>(pose.ate.count));
+    table += b;
+  }
+  if (!curve.empty()) {
+    table += "\nLearning curve (held-out, pictures/learning_curve.png):\n| step | depth abs_rel | pose ATE |\n|---|---|---|\n";
+    auto cell = [](double v) {
+      char c[32];
+      std::snprintf(c, sizeof(c), "%.4f", v);
+      return v >= 0 ? std::string(c) : std::string("-");
+    };
+    for (const auto& c : curve) table += "| " + std::to_string(c.step) + " | " + cell(c.abs_rel) + " | " + cell(c.ate) + " |\n";
+  }
   std::snprintf(b, sizeof(b),
                 "\nTraining: steps %lld..%lld, total loss %.4f -> %.4f, photometric %.4f -> %.4f\n"
                 "Floors: depth abs_rel <= 0.6 x baseline and a1 above it: %s; pose ATE <= 0.7 x mean odometry: %s\n"
@@ -248,6 +372,13 @@ DemoResult run_demo(const DemoOptions& o) {
                    {"first_photometric", ts.first_photometric},
                    {"last_photometric", ts.last_photometric}};
   j["floors"] = {{"depth", depth_floor}, {"pose", pose_floor}};
+  j["learning_curve"] = nlohmann::json::array();
+  for (const auto& c : curve) {
+    nlohmann::json point{{"step", c.step}};
+    if (c.abs_rel >= 0) point["abs_rel"] = c.abs_rel;
+    if (c.ate >= 0) point["ate"] = c.ate;
+    j["learning_curve"].push_back(point);
+  }
   j["seconds"] = seconds;
   j["models"] = {{"depth", exported.depth_model}, {"pose", exported.pose_model}};
   j["published_kitti"] = {{"paper_abs_rel", 0.208}, {"paper_a1", 0.678}, {"paper_ate_09", 0.021}, {"paper_ate_10", 0.020}};

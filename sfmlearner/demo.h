@@ -11,11 +11,11 @@ struct DemoOptions {
   std::string out_dir = "demo_out";
   std::string config = "configs/demo.yaml";
   std::vector<std::string> overrides;  // --set for the training config
-  int train_drives = 3;
+  int train_drives = 5;
   int frames_per_drive = 150;
-  int test_frames = 60;
-  int odometry_frames = 100;
-  double speed = 0.6;      // metres per frame (10 Hz) of every synthetic drive
+  int test_frames = 150;
+  int odometry_frames = 200;
+  double speed = 1.5;      // top speed of every synthetic drive, metres per frame (10 Hz; KITTI's ~54 km/h)
   int image_width = 624;   // synthetic images (intrinsics scaled from the KITTI rig)
   int image_height = 188;
   int threads = 2;

@@ -19,8 +19,18 @@ cv::Mat colorize_disparity(const torch::Tensor& disparity);
 cv::Mat mask_to_mat(const torch::Tensor& mask);
 // Top view (x right, z forward) of a predicted trajectory (red, its positions
 // times `scale`) over the ground truth (green; may be empty), both relative to
-// their first pose, written as a 600 x 600 PNG.
+// their first pose, with equal axes fitted to the paths, written as a PNG.
 void draw_trajectory(const std::vector<Eigen::Matrix4d>& gt, const std::vector<Eigen::Matrix4d>& pred,
                      double scale, const std::string& path, const std::string& title = "");
+
+struct LearningCurvePoint {
+  int64_t step = 0;
+  double abs_rel = -1;  // < 0: not evaluated
+  double ate = -1;
+};
+// Held-out depth abs_rel and pose ATE against steps, each baseline (> 0) a
+// dashed line, written as a PNG.
+void draw_learning_curve(const std::vector<LearningCurvePoint>& points, double depth_baseline, double pose_baseline,
+                         const std::string& path, const std::string& title = "");
 
 }  // namespace sfm

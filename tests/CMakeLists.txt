@@ -6,9 +6,12 @@ include(GoogleTest)
 # with a reason where it is absent.
 get_filename_component(SFM_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" ABSOLUTE)
 
-# sfm_test(name LIBS libs... SOURCES files...)
+# sfm_test(name LIBS libs... SOURCES files... [TIMEOUT seconds])
 function(sfm_test name)
-  cmake_parse_arguments(T "" "" "LIBS;SOURCES" ${ARGN})
+  cmake_parse_arguments(T "" "TIMEOUT" "LIBS;SOURCES" ${ARGN})
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 900)
+  endif()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} Eigen3::Eigen GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
@@ -17,7 +20,7 @@ function(sfm_test name)
     SFM_BINARY_DIR="${PROJECT_BINARY_DIR}"
     $<$<TARGET_EXISTS:sfmlearner_cli>:SFM_CLI="$<TARGET_FILE:sfmlearner_cli>">)
   sfm_target_defaults(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${T_TIMEOUT})
 endfunction()
 
 # The core tests need LibTorch alone (they run on a GPU machine's CUDA build too).
@@ -37,6 +40,8 @@ if(SFM_BUILD_APP)
   sfm_test(trainer_test LIBS sfmlearner SOURCES sfmlearner/trainer_test.cc)
   sfm_test(cli_test LIBS sfmlearner SOURCES tools/cli_test.cc)
   sfm_test(demo_cli_test LIBS sfmlearner SOURCES tools/demo_cli_test.cc)
+  # The demo's own world and recipe for 1500 steps: about 10 minutes on 2 cores.
+  sfm_test(demo_learning_test LIBS sfmlearner SOURCES tools/demo_learning_test.cc TIMEOUT 2400)
   sfm_test(train_cli_test LIBS sfmlearner SOURCES tools/train_cli_test.cc)
   sfm_test(export_infer_test LIBS sfmlearner SOURCES tools/export_infer_test.cc)
   sfm_test(install_test LIBS sfmlearner SOURCES tools/install_test.cc)

@@ -18,7 +18,7 @@ void add_demo_command(CLI::App& app) {
   cmd->add_option("--odometry-frames", o->odometry_frames, "Frames of the odometry sequence")->capture_default_str()->check(CLI::Range(10, 100000));
   cmd->add_option("--image-width", o->image_width, "Synthetic image width")->capture_default_str();
   cmd->add_option("--image-height", o->image_height, "Synthetic image height")->capture_default_str();
-  cmd->add_option("--speed", o->speed, "Ego speed of every synthetic drive, metres per frame (10 Hz)")
+  cmd->add_option("--speed", o->speed, "Top speed of every synthetic drive (speeds vary from 0 to it, as KITTI's do), metres per frame (10 Hz)")
       ->capture_default_str()
       ->check(CLI::Range(0.05, 3.0));
   cmd->callback([o] {

@@ -30,7 +30,7 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   EXPECT_LT(j["training"]["last_total"].get<double>(), j["training"]["first_total"].get<double>());
   EXPECT_EQ(j["training"]["end_step"].get<int>(), 60);
   // Every number is a real evaluation: finite, in range, over the expected counts.
-  EXPECT_EQ(j["depth"]["images"].get<int>(), 8);  // frames 2, 4, ..., 16 of the 20-frame test drive
+  EXPECT_EQ(j["depth"]["images"].get<int>(), 4);  // frames 2, 7, 12, 17 of the 20-frame test drive
   for (const char* k : {"ours", "train_set_mean"}) {
     const double abs_rel = j["depth"][k]["abs_rel"].get<double>(), a1 = j["depth"][k]["a1"].get<double>();
     EXPECT_GT(abs_rel, 0.0) << k;
@@ -40,15 +40,36 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   }
   EXPECT_EQ(j["pose"]["snippets"].get<int>(), 16);
   EXPECT_GT(j["pose"]["mean_odometry_ate_mean"].get<double>(), 0.0);
-  for (const char* f : {"pictures/trajectory.png", "pictures/depth_006.png", "results.md", "eval_depth/per_image.csv",
-                        "eval_pose/per_snippet.csv", "run/config.yaml", "models/depth.pt", "models/pose.pt"}) {
+  for (const char* f : {"pictures/trajectory.png", "pictures/depth_006.png", "pictures/learning_curve.png",
+                        "results.md", "eval_depth/per_image.csv", "eval_pose/per_snippet.csv", "run/config.yaml",
+                        "run/heldout.csv", "models/depth.pt", "models/pose.pt"}) {
     EXPECT_TRUE(fs::exists(dir / "demo" / f)) << f;
   }
-  // A second run reuses the world and the finished training.
+  // The learning curve starts at the untrained networks and ends at the last
+  // step, where it is the final evaluation's number (the same code).
+  const auto& curve = j["learning_curve"];
+  ASSERT_GE(curve.size(), 2u);
+  EXPECT_EQ(curve.front()["step"].get<int>(), 0);
+  EXPECT_EQ(curve.back()["step"].get<int>(), 60);
+  EXPECT_NEAR(curve.back()["abs_rel"].get<double>(), j["depth"]["ours"]["abs_rel"].get<double>(), 1e-4);
+  EXPECT_NEAR(curve.back()["ate"].get<double>(), j["pose"]["ate_mean"].get<double>(), 1e-4);
+  EXPECT_NE(r.output.find("Learning curve (held-out"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("(KITTI Eigen 0.403)"), std::string::npos) << r.output;
+  // A second run reuses the world, the snippets and the finished training.
   const auto again = sfm::testing::run_cli(args);
   ASSERT_EQ(again.exit_code, 0) << again.output;
   EXPECT_NE(again.output.find("reusing the synthetic world"), std::string::npos) << again.output;
+  EXPECT_NE(again.output.find("reusing the training snippets"), std::string::npos) << again.output;
   EXPECT_NE(again.output.find("resumed from"), std::string::npos) << again.output;
+  // A changed training config is a new run: nothing of the old one is resumed.
+  const auto changed = sfm::testing::run_cli(args + " --set optim.lr=0.0004");
+  ASSERT_EQ(changed.exit_code, 0) << changed.output;
+  EXPECT_NE(changed.output.find("reusing the training snippets"), std::string::npos) << changed.output;
+  EXPECT_NE(changed.output.find("the training run in"), std::string::npos) << changed.output;
+  EXPECT_NE(changed.output.find("was made with other options"), std::string::npos) << changed.output;
+  EXPECT_EQ(changed.output.find("resumed from"), std::string::npos) << changed.output;
+  const auto k = nlohmann::json::parse(read_text_file((dir / "demo/results.json").string()));
+  EXPECT_EQ(k["training"]["start_step"].get<int>(), 0);
 }
 
 }  // namespace
