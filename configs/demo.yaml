@@ -1,5 +1,5 @@
 # sfmlearner demo: one 5-frame depth and pose model sized for two CPU cores (its runs and their learning curves: docs/EXPERIMENTS.md).
-# data.root, train.out_dir and eval.* paths are set by the demo.
+# data.root, train.out_dir and eval.* (the held-out drive and sequence, every 250 steps) are set by the demo.
 data:
   seq_length: 5
   height: 64
@@ -28,5 +28,3 @@ train:
   val_every: 500
   checkpoint_every: 500
   keep_last: 2
-eval:
-  every: 250

@@ -177,6 +177,7 @@ DemoResult run_demo(const DemoOptions& o) {
       "eval.train_files=" + (root / "train_files.txt").string(),
       "eval.odometry_dir=" + odom.string(),
       "eval.sequence=00",
+      "eval.every=250",
   };
   overrides.insert(overrides.end(), o.overrides.begin(), o.overrides.end());  // the user's --set wins
   const Config config = load_config(o.config, overrides);

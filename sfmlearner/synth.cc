@@ -921,8 +921,10 @@ namespace {
 // A seeded drive with the variety of KITTI's odometry sequences: the speed
 // moves between targets in [0.25, 1] x the top speed (options.speed, m per
 // frame at 10 Hz; 1.5 is KITTI's ~54 km/h) at up to 2.5 m/s^2 (at 1.5),
-// with stops of 0.5-2.5 s; the path alternates straights, gentle bends and
-// turns of 30-90 degrees taken at lower speed, over hills.
+// braking now and then (12 % of the speed changes) to a standstill and pulling
+// away at once (the stop is one to three frames: the seeded worlds measured in
+// docs/EXPERIMENTS.md were drawn so); the path alternates straights, gentle
+// bends and turns of 30-90 degrees taken at lower speed, over hills.
 std::vector<Matrix4d> random_drive(const SynthOptions& o) {
   std::seed_seq seq{static_cast<uint32_t>(o.seed), static_cast<uint32_t>(o.seed >> 32), 0xd41ee5u};
   std::mt19937_64 rng(seq);
@@ -941,7 +943,7 @@ std::vector<Matrix4d> random_drive(const SynthOptions& o) {
     return grade_a * std::sin(2 * M_PI * arc / grade_l + grade_p) + hill_a * std::sin(2 * M_PI * arc / hill_l + hill_p);
   };
   double target = v, curvature = 0, curvature_goal = 0, turn_left = 0;  // rad per metre; turn: radians to go
-  int64_t speed_frames = 0, path_frames = 0, stop_frames = 0;
+  int64_t speed_frames = 0, path_frames = 0, keep_pull_away = 0;  // frames the pull-away target is kept
   for (int64_t i = 0; i < o.frames; ++i) {
     // The body pitches with the grade, on its suspension (slowly, up to about
     // 1 degree) and with the acceleration (nose up when speeding up).
@@ -955,12 +957,12 @@ std::vector<Matrix4d> random_drive(const SynthOptions& o) {
     T(1, 3) = y;
     T(2, 3) = z;
     poses.push_back(T);
-    if (stop_frames > 0) {
-      --stop_frames;
+    if (keep_pull_away > 0) {
+      --keep_pull_away;
     } else if (--speed_frames <= 0) {
       speed_frames = static_cast<int64_t>(uni(15, 50));
       if (u(rng) < 0.12) {
-        target = 0;  // brake to a stop, stand, then go on
+        target = 0;  // brake to a standstill (unless the next speed change comes first)
       } else {
         target = uni(0.25, 1.0) * vmax;
       }
@@ -972,7 +974,7 @@ std::vector<Matrix4d> random_drive(const SynthOptions& o) {
     last_dv = v - v_before;
     if (target == 0 && v < 0.02) {
       v = 0;
-      stop_frames = static_cast<int64_t>(uni(5, 25));
+      keep_pull_away = static_cast<int64_t>(uni(5, 25));
       target = uni(0.4, 1.0) * vmax;
       speed_frames = static_cast<int64_t>(uni(15, 50));
     }

@@ -68,8 +68,9 @@ TEST(Trainer, ResumedRunIsBitwiseIdenticalToAnUninterruptedOne) {
     while (std::getline(in, line)) col += line.substr(0, line.find(',')) + " ";
     return col;
   };
-  EXPECT_EQ(steps(dir / "resumed" / "metrics.csv"), "step 2 3 4 6 7 ");
-  EXPECT_EQ(steps(dir / "straight" / "metrics.csv"), "step 2 4 6 7 ");
+  // Step 1 has its own row (the curves start at the untrained networks).
+  EXPECT_EQ(steps(dir / "resumed" / "metrics.csv"), "step 1 2 3 4 6 7 ");
+  EXPECT_EQ(steps(dir / "straight" / "metrics.csv"), "step 1 2 4 6 7 ");
 }
 
 TEST(Trainer, NanLossStopsNamingTheStepAndTermAndKeepsTheCheckpoint) {

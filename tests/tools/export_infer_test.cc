@@ -220,7 +220,11 @@ TEST_F(ExportInfer, InferPoseOnTheRealDriveAgainstItsOxts) {
   const std::string tum = read_text_file((*dir_ / "pose" / "trajectory_tum.txt").string());
   EXPECT_EQ(std::count(tum.begin(), tum.end(), '\n'), 20);
   const cv::Mat plot = cv::imread((*dir_ / "pose" / "trajectory.png").string());
-  EXPECT_EQ(plot.rows, 600);
+  // Equal axes fitted to the paths: the longer extent spans 720 pixels, with
+  // 60 + 30 rows of legend and caption and 30 columns of margin each side.
+  ASSERT_FALSE(plot.empty());
+  EXPECT_NEAR(std::max(plot.rows - 90, plot.cols - 60), 720, 1);
+  EXPECT_GE(plot.cols, 420);
   // Masks: one per source of each snippet (4 x 16), named target_source.
   EXPECT_TRUE(fs::exists(*dir_ / "pose" / "masks" / "0000000002_0000000000.png"));
   int masks = 0;
