@@ -54,29 +54,12 @@ namespace {
 
 constexpr const char* kHeader = "step,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3,ate,ate_std,negative_scale_snippets\n";
 
-// Keeps the header and the rows of steps <= step (a resumed run logs each step once).
-void truncate_rows(const fs::path& path, int64_t step) {
-  std::ifstream in(path);
-  if (!in) return;
-  std::string line, kept;
-  while (std::getline(in, line)) {
-    if (line.rfind("step", 0) == 0) {
-      kept += line + "\n";
-      continue;
-    }
-    const auto comma = line.find(',');
-    if (comma != std::string::npos && std::stoll(line.substr(0, comma)) <= step) kept += line + "\n";
-  }
-  in.close();
-  write_file_atomic(path.string(), kept);
-}
-
 }  // namespace
 
 void HeldOutHook::before_train(Trainer& t) {
   if (t.config().eval.every <= 0) return;
   const fs::path csv = fs::path(t.config().train.out_dir) / "heldout.csv";
-  if (write_files_) truncate_rows(csv, t.step());
+  if (write_files_) truncate_log(csv, t.step());
   if (t.step() == 0) run(t);  // the curve starts at the untrained networks
 }
 

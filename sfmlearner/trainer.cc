@@ -321,9 +321,9 @@ std::string format_duration(double s) {
   return buf;
 }
 
-// Keeps the header and the rows whose first column (the step) is <= step, so a
-// resumed run does not log the steps after its checkpoint twice.
-void truncate_log(const fs::path& path, int64_t step) {
+}  // namespace
+
+void truncate_log(const std::string& path, int64_t step) {
   std::ifstream in(path);
   if (!in) return;
   std::string line, kept;
@@ -339,8 +339,10 @@ void truncate_log(const fs::path& path, int64_t step) {
     static const std::regex lead("^\\{?\"?(step\"?:)?\\s*([0-9]+)");
     if (std::regex_search(line, m, lead) && std::stoll(m[2]) <= step) kept += line + "\n";
   }
-  write_file_atomic(path.string(), kept);
+  write_file_atomic(path, kept);
 }
+
+namespace {
 
 class ScheduleHook : public Hook {
  public:

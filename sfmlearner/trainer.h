@@ -120,6 +120,10 @@ struct TrainSummary {
 TrainSummary run_training(const Config& config, const TrainRunOptions& options,
                           std::function<void(Trainer&)> setup = {});
 
+// Keeps a log's header and the rows whose first column (the step) is <= step
+// (CSV rows or JSON lines), so a resumed run does not log a step twice.
+void truncate_log(const std::string& path, int64_t step);
+
 // The newest complete checkpoint (ckpt_<step>.pt) in `dir`, or "" if none.
 std::string latest_checkpoint(const std::string& dir);
 
