@@ -9,6 +9,9 @@ using torch::Tensor;
 
 namespace {
 
+// An error no photometric error reaches (it is at most 2).
+constexpr double kOutsideSource = 1e4;
+
 Tensor area_resize(const Tensor& x, int64_t h, int64_t w) {
   if (x.size(-2) == h && x.size(-1) == w) return x;
   return F::interpolate(x, F::InterpolateFuncOptions().size(std::vector<int64_t>{h, w}).mode(torch::kArea));
@@ -133,7 +136,12 @@ LossTerms sfm_loss(const Tensor& target, const Tensor& sources, const Tensor& K,
                                              opt.padding);
     const auto tgt_rep = repeat_per_source(tgt_cmp, n);
     auto err = photometric_error(warp.warped, tgt_rep, opt.ssim_weight).reshape({b, n, hc, wc});
-    if (opt.validity_mask) err = err * warp.valid.reshape({b, n, hc, wc});
+    const auto valid = warp.valid.reshape({b, n, hc, wc});
+    // Summed over sources, a pixel outside a source costs nothing there. For
+    // the minimum over sources that zero would always win, so instead a pixel
+    // outside a source is never that source's minimum (monodepth2 leaves the
+    // choice to the sources that see it); a pixel no source sees costs nothing.
+    if (opt.validity_mask && !opt.min_reprojection) err = err * valid;
     if (use_mask) {
       auto logits = exp_logits[s];
       auto mask = torch::softmax(logits.reshape({b, n, 2, logits.size(2), logits.size(3)}), 2).select(2, 1);
@@ -151,9 +159,12 @@ LossTerms sfm_loss(const Tensor& target, const Tensor& sources, const Tensor& K,
         identity = identity + 1e-5 * torch::randn_like(identity);
       }
       if (opt.min_reprojection) {
+        if (opt.validity_mask) err = err + (1.0 - valid) * kOutsideSource;
         auto candidates = opt.automask ? torch::cat({identity, err}, 1) : err;
+        auto best = std::get<0>(candidates.min(1));
+        if (opt.validity_mask) best = best * best.lt(0.5 * kOutsideSource).to(best.dtype());
         // Times N keeps the term on the scale of the reference's sum over sources.
-        photo = std::get<0>(candidates.min(1)).mean() * static_cast<double>(n);
+        photo = best.mean() * static_cast<double>(n);
       } else {
         photo = (err * err.lt(identity).to(err.dtype())).mean({0, 2, 3}).sum();
       }

@@ -174,6 +174,30 @@ TEST(SfmLoss, MinimumReprojectionPicksTheBestSource) {
   EXPECT_NEAR(min_loss, 0.0, 1e-9);
 }
 
+TEST(SfmLoss, MinimumReprojectionTakesTheSourcesThatSeeThePixel) {
+  // Source 0 is exact but its 10 px shift leaves the image for the last 10
+  // columns; source 1 is seen everywhere with error 0.1. Where source 0 does
+  // not see the pixel the minimum is source 1's 0.1, not the zero of the mask.
+  auto s = plane_scene(1);
+  const double slope = 2.0 / 63;
+  const auto seen_everywhere = s.target + 0.1;
+  const auto shifted = s.target - 10 * slope;
+  auto pose = torch::zeros({1, 2, 6}, torch::kDouble);
+  pose.select(1, 0).select(1, 0).fill_(2.5);  // f t / Z = 40 * 2.5 / 10 = 10 px
+  LossOptions o;
+  o.num_scales = 1;
+  o.validity_mask = true;
+  o.min_reprojection = true;
+  const auto both = torch::stack({shifted, seen_everywhere}, 1);
+  EXPECT_NEAR(sfm_loss(s.target, both, s.K, s.disp, pose, {}, o).photometric.item<double>(), 2 * 0.1 * 10 / 64,
+              1e-6);
+  // Where no source sees the pixel it costs nothing (not the mask's stand-in).
+  auto pose_both = pose.clone();
+  pose_both.select(1, 1).select(1, 0).fill_(2.5);
+  const auto neither = torch::stack({shifted, shifted}, 1);
+  EXPECT_NEAR(sfm_loss(s.target, neither, s.K, s.disp, pose_both, {}, o).photometric.item<double>(), 0.0, 1e-9);
+}
+
 TEST(SfmLoss, AutomaskIgnoresPixelsTheUnwarpedSourceExplains) {
   // Static camera, static scene: sources equal the target. A wrong pose makes
   // the warp worse than the identity everywhere, so automasking removes it all.
