@@ -30,12 +30,14 @@ void visit(Config& c, Visitor& v) {
     v.field("random_scale_crop", c.data.random_scale_crop);
     v.field("flip", c.data.flip);
     v.field("color_jitter", c.data.color_jitter);
+    v.field("time_reverse", c.data.time_reverse);
     v.field("on_bad_sample", c.data.on_bad_sample);
   });
   v.section("model", [&] {
     v.field("width", c.model.width);
     v.field("pose_width", c.model.pose_width);
     v.field("batch_norm", c.model.batch_norm);
+    v.field("pose_batch_norm", c.model.pose_batch_norm);
     v.field("align", c.model.align);
     v.field("explainability", c.model.explainability);
     v.field("rotation", c.model.rotation);
@@ -300,7 +302,7 @@ models::PoseExpNetOptions Config::posexpnet_options() const {
   o.num_sources = num_sources();
   o.explainability = uses_explainability();
   o.width = model.pose_width > 0 ? model.pose_width : model.width;
-  o.batch_norm = model.batch_norm;
+  o.batch_norm = model.batch_norm || model.pose_batch_norm;
   o.align = model.align == "crop" ? models::Align::Crop : models::Align::Resize;
   return o;
 }

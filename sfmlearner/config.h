@@ -23,13 +23,15 @@ struct DataConfig {
   bool random_scale_crop = true;   // reference augmentation: per-axis scale in [1, 1.15], crop back
   bool flip = false;               // horizontal flip with probability 0.5 (cx mirrored)
   bool color_jitter = false;       // brightness/contrast/saturation +-0.2, hue +-0.1
+  bool time_reverse = false;       // play the snippet backwards with probability 0.5 (sources swap ends)
   std::string on_bad_sample = "fail";  // fail | skip (count and report unreadable snippets)
 };
 
 struct ModelConfig {
   double width = 1.0;              // channel multiplier; 1.0 = the paper
   double pose_width = 0;           // PoseExpNet's own multiplier (0: model.width)
-  bool batch_norm = false;         // the reference code uses none
+  bool batch_norm = false;         // both networks; the reference code uses none
+  bool pose_batch_norm = false;    // PoseExpNet alone with batch norm (DispNet as model.batch_norm says)
   std::string align = "resize";    // resize (reference) | crop (PyTorch port)
   bool explainability = true;      // predict explainability masks (lambda_e > 0 to use them)
   std::string rotation = "euler";  // euler | quaternion

@@ -144,6 +144,8 @@ Sample SnippetDataset::get(size_t index, uint64_t seed, int64_t epoch) const {
     s = 0.8 + 0.4 * uni(rng);
     h = -0.1 + 0.2 * uni(rng);
   }
+  // Drawn last, so the other augmentations draw what they drew without it.
+  const bool reverse = aug_.time_reverse && uni(rng) < 0.5;
 
   std::vector<torch::Tensor> frames;
   for (int64_t f = 0; f < seq_length_; ++f) {
@@ -163,6 +165,7 @@ Sample SnippetDataset::get(size_t index, uint64_t seed, int64_t epoch) const {
     auto t = torch::from_blob(rgb.data, {height_, width_, 3}, torch::kFloat).permute({2, 0, 1}).clone();
     frames.push_back(t * 2 - 1);
   }
+  if (reverse) std::reverse(frames.begin(), frames.end());
   auto a = K.accessor<double, 2>();
   a[0][0] *= sx;
   a[0][2] = a[0][2] * sx - off_x;
@@ -191,6 +194,7 @@ Sample SnippetDataset::get(size_t index, uint64_t seed, int64_t epoch) const {
     auto t = T.accessor<double, 3>();
     for (size_t k = 0; k < rows.size(); ++k)
       for (int e = 0; e < 12; ++e) t[static_cast<int64_t>(k)][e / 4][e % 4] = rows[k][static_cast<size_t>(e)];
+    if (reverse) T = T.flip({0});
     if (flip) T = T * torch::tensor({{1.0, -1.0, -1.0, -1.0}, {-1.0, 1.0, 1.0, 1.0}, {-1.0, 1.0, 1.0, 1.0}}, torch::kDouble);
     out.gt_pose = T.to(torch::kFloat);
   }

@@ -25,11 +25,15 @@ struct Augmentation {
   bool random_scale_crop = false;  // reference: per-axis scale in [1, 1.15], random crop back
   bool flip = false;               // horizontal flip with probability 0.5, cx mirrored
   bool color_jitter = false;       // brightness, contrast, saturation +-0.2, hue +-0.1
+  // With probability 0.5 the snippet plays backwards: the target stays, the
+  // sources (and their true motion) come in reverse time order, so each of
+  // PoseExpNet's outputs sees motion towards and away from the scene.
+  bool time_reverse = false;
 };
 
 struct Sample {
   torch::Tensor target;   // [3,H,W] in [-1, 1]
-  torch::Tensor sources;  // [N,3,H,W], frames before then after the target, time order
+  torch::Tensor sources;  // [N,3,H,W], frames before then after the target, time order (backwards where time_reverse drew it)
   torch::Tensor K;        // [3,3] intrinsics at H x W
   torch::Tensor gt_pose;  // [N,3,4] true src_from_tgt (the snippet's _pose.txt), undefined without one
 };

@@ -252,8 +252,8 @@ int64_t checkpoint_step(const std::string& path) {
 void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
   auto root = open_checkpoint(path);
   const std::string mismatch =
-      "the networks in this checkpoint do not match the config (model.width, data.seq_length, model.batch_norm, "
-      "model.explainability)";
+      "the networks in this checkpoint do not match the config (model.width, model.pose_width, data.seq_length, "
+      "model.batch_norm, model.pose_batch_norm, model.explainability)";
   // InputArchive replaces a tensor of another shape silently: check shapes.
   std::vector<std::vector<int64_t>> shapes;
   for (const auto& p : parameters()) shapes.push_back(p.sizes().vec());
@@ -618,7 +618,8 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options, 
     write_file_atomic((out / "config.yaml").string(), to_yaml(config));
   }
 
-  Augmentation aug{config.data.random_scale_crop, config.data.flip, config.data.color_jitter};
+  Augmentation aug{config.data.random_scale_crop, config.data.flip, config.data.color_jitter,
+                   config.data.time_reverse};
   SnippetDataset train_set(config.data.root, "train", config.data.seq_length, config.data.height, config.data.width,
                            aug);
   std::shared_ptr<SnippetDataset> val_set;

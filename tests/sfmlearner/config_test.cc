@@ -83,6 +83,20 @@ TEST(Config, OverridesApplyAndAreCheckedLikeTheFile) {
   EXPECT_NE(error_of("", {"optim.lr=abc"}).find("expected a number, got 'abc'"), std::string::npos);
 }
 
+TEST(Config, PoseBatchNormGivesPoseExpNetAloneBatchNorm) {
+  const auto plain = parse_config("", "t.yaml");
+  EXPECT_FALSE(plain.dispnet_options().batch_norm);
+  EXPECT_FALSE(plain.posexpnet_options().batch_norm);
+  const auto pose_only = parse_config("model:\n  pose_batch_norm: true\n", "t.yaml");
+  EXPECT_FALSE(pose_only.dispnet_options().batch_norm);
+  EXPECT_TRUE(pose_only.posexpnet_options().batch_norm);
+  const auto both = parse_config("", "t.yaml", {"model.batch_norm=true"});
+  EXPECT_TRUE(both.dispnet_options().batch_norm);
+  EXPECT_TRUE(both.posexpnet_options().batch_norm);
+  const auto reverse = parse_config("data:\n  time_reverse: true\n", "t.yaml");
+  EXPECT_TRUE(reverse.data.time_reverse);
+}
+
 TEST(Config, ResolvedYamlRoundTrips) {
   auto c = load_config(configs() + "kitti_depth.yaml", {"optim.lr=3.3e-5", "loss.ssim_weight=0.85"});
   const auto yaml = to_yaml(c);

@@ -87,6 +87,36 @@ TEST(Dataset, FlipMirrorsTheImageAndThePrincipalPoint) {
   EXPECT_LT(flipped, 10);
 }
 
+TEST(Dataset, TimeReversePlaysTheSnippetBackwardsWithItsTrueMotion) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir.path(), 2, 5, 32, 64, 0.0);
+  {
+    std::ofstream pose(dir.path() / "seq_00/0000000000_pose.txt");
+    for (int k = 0; k < 4; ++k) pose << "1 0 0 " << k + 1 << " 0 1 0 0 0 0 1 " << -k << "\n";
+  }
+  SnippetDataset plain(dir.path().string(), "train", 5, 32, 64, Augmentation{});
+  Augmentation aug;
+  aug.time_reverse = true;
+  SnippetDataset reversing(dir.path().string(), "train", 5, 32, 64, aug);
+  const auto p = plain.get(0, 0, 0);
+  ASSERT_TRUE(p.gt_pose.defined());
+  ASSERT_FALSE(torch::equal(p.sources, p.sources.flip({0})));
+  int reversed = 0;
+  for (int e = 0; e < 16; ++e) {
+    const auto r = reversing.get(0, 0, e);
+    EXPECT_TRUE(torch::equal(r.target, p.target));  // the middle frame stays the target
+    if (torch::equal(r.sources, p.sources)) {
+      EXPECT_TRUE(torch::equal(r.gt_pose, p.gt_pose));
+      continue;
+    }
+    ++reversed;
+    EXPECT_TRUE(torch::equal(r.sources, p.sources.flip({0})));
+    EXPECT_TRUE(torch::equal(r.gt_pose, p.gt_pose.flip({0})));  // each source keeps its own motion
+  }
+  EXPECT_GT(reversed, 2);
+  EXPECT_LT(reversed, 14);
+}
+
 TEST(Loader, BatchesDoNotDependOnWorkerCount) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir.path(), 10, 3, 32, 64, 0.0);
