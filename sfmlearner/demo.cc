@@ -352,11 +352,9 @@ DemoResult run_demo(const DemoOptions& o) {
   table += b;
 
   nlohmann::json j;
-  auto metrics = [](const eval::DepthMetrics& m) {
-    return nlohmann::json{{"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
-                          {"a1", m.a1},           {"a2", m.a2},         {"a3", m.a3}};
-  };
-  j["depth"] = {{"ours", metrics(depth.mean)}, {"train_set_mean", metrics(depth.baseline)}, {"images", depth.images}};
+  j["depth"] = {{"ours", eval::depth_metrics_json(depth.mean)},
+                {"train_set_mean", eval::depth_metrics_json(depth.baseline)},
+                {"images", depth.images}};
   if (pose_model) {
     j["pose"] = {{"ate_mean", pose.ate.mean},
                  {"ate_std", pose.ate.std},

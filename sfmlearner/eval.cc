@@ -37,11 +37,11 @@ double median(std::vector<double> v) {
 
 void add_metrics(DepthMetrics& sum, const DepthMetrics& m) {
   sum.abs_rel += m.abs_rel, sum.sq_rel += m.sq_rel, sum.rmse += m.rmse, sum.rmse_log += m.rmse_log;
-  sum.a1 += m.a1, sum.a2 += m.a2, sum.a3 += m.a3, sum.pixels += m.pixels;
+  sum.a1 += m.a1, sum.a2 += m.a2, sum.a3 += m.a3, sum.pixels += m.pixels, sum.range += m.range;
 }
 
 void divide_metrics(DepthMetrics& m, double n) {
-  m.abs_rel /= n, m.sq_rel /= n, m.rmse /= n, m.rmse_log /= n, m.a1 /= n, m.a2 /= n, m.a3 /= n;
+  m.abs_rel /= n, m.sq_rel /= n, m.rmse /= n, m.rmse_log /= n, m.a1 /= n, m.a2 /= n, m.a3 /= n, m.range /= n;
 }
 
 bool depth_metrics(const cv::Mat& gt, const cv::Mat& pred_in, const DepthEvalOptions& o, DepthMetrics& m) {
@@ -59,6 +59,19 @@ bool depth_metrics(const cv::Mat& gt, const cv::Mat& pred_in, const DepthEvalOpt
     }
   }
   if (g.empty()) return false;
+  {
+    // The depth range: least-squares slope of log p on log g (scale-free).
+    double mg = 0, mp = 0;
+    for (size_t i = 0; i < g.size(); ++i) mg += std::log(g[i]), mp += std::log(std::max(p[i], o.min_depth));
+    mg /= static_cast<double>(g.size()), mp /= static_cast<double>(g.size());
+    double cov = 0, var = 0;
+    for (size_t i = 0; i < g.size(); ++i) {
+      const double dg = std::log(g[i]) - mg;
+      cov += dg * (std::log(std::max(p[i], o.min_depth)) - mp);
+      var += dg * dg;
+    }
+    m.range = var > 0 ? cov / var : 0.0;
+  }
   auto clamp = [&](std::vector<double>& v) {
     for (auto& x : v) x = std::clamp(x, o.min_depth, o.max_depth);
   };

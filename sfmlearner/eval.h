@@ -17,6 +17,10 @@ struct DepthMetrics {
   double abs_rel = 0, sq_rel = 0, rmse = 0, rmse_log = 0, a1 = 0, a2 = 0, a3 = 0;
   int64_t pixels = 0;
   double scale = 1;  // the median-scaling factor applied
+  // Slope of log(predicted) on log(true) depth over the scored pixels: 1 is
+  // the true range (scale aside), below 1 a map pulled towards its mean, 0 a
+  // constant. Not a protocol metric: what abs_rel does not show.
+  double range = 0;
 };
 
 // Sums and means of per-image metrics (the protocols average over images).

@@ -26,12 +26,12 @@ namespace sfm::eval {
 
 namespace fs = std::filesystem;
 
-namespace {
-
 nlohmann::json depth_metrics_json(const DepthMetrics& m) {
   return {{"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
-          {"a1", m.a1},           {"a2", m.a2},         {"a3", m.a3}};
+          {"a1", m.a1},           {"a2", m.a2},         {"a3", m.a3},     {"range", m.range}};
 }
+
+namespace {
 
 void progress(const char* what, size_t i, size_t n) {
   if (::isatty(2)) std::fprintf(stderr, "\r%s: %zu/%zu", what, i, n);
@@ -149,6 +149,19 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   std::snprintf(cap, sizeof(cap), " (cap %g m)", o.protocol.max_depth);
   r.table_markdown = metrics_header_markdown() + metrics_row_markdown(o.name + cap, r.mean);
   if (r.has_baseline) r.table_markdown += metrics_row_markdown(std::string("train set mean") + cap, r.baseline);
+  {
+    char line[256];
+    std::snprintf(line, sizeof(line),
+                  "\nDepth range (slope of log predicted on log true depth; 1: the true range, 0: a constant): "
+                  "%s %.2f",
+                  o.name.c_str(), r.mean.range);
+    r.table_markdown += line;
+    if (r.has_baseline) {
+      std::snprintf(line, sizeof(line), ", train set mean %.2f", r.baseline.range);
+      r.table_markdown += line;
+    }
+    r.table_markdown += "\n";
+  }
   if (!o.out_dir.empty()) {
     fs::create_directories(o.out_dir);
     const fs::path out(o.out_dir);

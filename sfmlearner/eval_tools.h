@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "sfmlearner/eval.h"
 
 namespace sfm {
@@ -14,6 +16,9 @@ class PoseEstimator;
 }  // namespace sfm
 
 namespace sfm::eval {
+
+// The metrics as JSON, one spelling for every file that writes them.
+nlohmann::json depth_metrics_json(const DepthMetrics& m);
 
 struct EvalDepthOptions {
   std::string kitti_dir;

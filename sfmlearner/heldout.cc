@@ -52,7 +52,7 @@ HeldOutPoint evaluate_held_out(Trainer& t, HeldOutBaselines& baselines) {
 
 namespace {
 
-constexpr const char* kHeader = "step,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3,ate,ate_std,negative_scale_snippets\n";
+constexpr const char* kHeader = "step,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3,ate,ate_std,negative_scale_snippets,depth_range\n";
 
 }  // namespace
 
@@ -77,7 +77,7 @@ void HeldOutHook::run(Trainer& t) {
   std::string line = "step " + std::to_string(latest_.step) + ": held-out";
   char b[512];
   if (latest_.has_depth) {
-    std::snprintf(b, sizeof(b), " depth abs_rel %.4f a1 %.3f", d.abs_rel, d.a1);
+    std::snprintf(b, sizeof(b), " depth abs_rel %.4f a1 %.3f range %.2f", d.abs_rel, d.a1, d.range);
     line += b;
     if (baselines_.has_depth) {
       std::snprintf(b, sizeof(b), " (mean depth %.4f / %.3f)", baselines_.mean_depth.abs_rel, baselines_.mean_depth.a1);
@@ -107,12 +107,11 @@ void HeldOutHook::run(Trainer& t) {
   out << latest_.step << "," << num(hd, d.abs_rel) << "," << num(hd, d.sq_rel) << "," << num(hd, d.rmse) << ","
       << num(hd, d.rmse_log) << "," << num(hd, d.a1) << "," << num(hd, d.a2) << "," << num(hd, d.a3) << ","
       << num(hp, latest_.ate.mean) << "," << num(hp, latest_.ate.std) << ","
-      << (hp ? std::to_string(latest_.negative_scale) : std::string()) << "\n";
+      << (hp ? std::to_string(latest_.negative_scale) : std::string()) << "," << num(hd, d.range) << "\n";
   nlohmann::json j;
   const auto& m = baselines_.mean_depth;
   if (baselines_.has_depth) {
-    j["mean_depth"] = {{"abs_rel", m.abs_rel}, {"sq_rel", m.sq_rel}, {"rmse", m.rmse}, {"rmse_log", m.rmse_log},
-                       {"a1", m.a1},           {"a2", m.a2},         {"a3", m.a3}};
+    j["mean_depth"] = eval::depth_metrics_json(m);
   }
   if (baselines_.has_pose) {
     j["mean_odometry"] = {{"ate_mean", baselines_.mean_odometry.mean}, {"ate_std", baselines_.mean_odometry.std}};

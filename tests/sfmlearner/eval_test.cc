@@ -34,6 +34,30 @@ TEST(EigenCrop, BoxFor375x1242) {
   EXPECT_EQ(c.x + c.width, 1197);
 }
 
+TEST(DepthRange, SlopeOfLogPredictedOnLogTrueDepth) {
+  // A scene of depths 2..60 m; predictions g^k * c have range k whatever c is.
+  cv::Mat gt(375, 1242, CV_32F);
+  for (int y = 0; y < gt.rows; ++y)
+    for (int x = 0; x < gt.cols; ++x) gt.at<float>(y, x) = 2.0f + 58.0f * static_cast<float>((x * 7 + y * 13) % 101) / 100;
+  DepthMetrics m;
+  cv::Mat pred;
+  cv::pow(gt, 0.5, pred);
+  ASSERT_TRUE(depth_metrics(gt, pred * 3.0, DepthEvalOptions{}, m));
+  EXPECT_NEAR(m.range, 0.5, 1e-4);
+  ASSERT_TRUE(depth_metrics(gt, gt * 0.01, DepthEvalOptions{}, m));
+  EXPECT_NEAR(m.range, 1.0, 1e-4);
+  EXPECT_NEAR(m.abs_rel, 0.0, 1e-5);
+  ASSERT_TRUE(depth_metrics(gt, cv::Mat(gt.size(), CV_32F, cv::Scalar(7.0)), DepthEvalOptions{}, m));
+  EXPECT_NEAR(m.range, 0.0, 1e-9);
+  // Averaged over images like the other metrics.
+  DepthMetrics a, b, sum;
+  a.range = 0.2, b.range = 0.6;
+  add_metrics(sum, a);
+  add_metrics(sum, b);
+  divide_metrics(sum, 2);
+  EXPECT_NEAR(sum.range, 0.4, 1e-12);
+}
+
 // The protocol written out again, independently, for the noise test.
 double reference_abs_rel(const cv::Mat& gt, const cv::Mat& pred, double cap) {
   std::vector<double> g, p;

@@ -150,8 +150,9 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
   EXPECT_EQ(rows[0][0], "step");
   EXPECT_EQ(rows[0][1], "abs_rel");
   EXPECT_EQ(rows[0][8], "ate");
+  EXPECT_EQ(rows[0][11], "depth_range");
   for (size_t i = 1; i < rows.size(); ++i) {
-    ASSERT_EQ(rows[i].size(), 11u) << i;
+    ASSERT_EQ(rows[i].size(), 12u) << i;
     EXPECT_EQ(std::stoll(rows[i][0]), 2 * static_cast<int64_t>(i - 1));
     const double abs_rel = std::stod(rows[i][1]), a1 = std::stod(rows[i][5]), ate = std::stod(rows[i][8]);
     EXPECT_GT(abs_rel, 0.0);
@@ -183,6 +184,7 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
   const auto ed_json = read_text_file((dir / "ed" / "summary.json").string());
   const double ed_abs_rel = std::stod(ed_json.substr(ed_json.find("\"abs_rel\":") + 10));
   EXPECT_NEAR(ed_abs_rel, std::stod(rows[4][1]), 1e-5);
+  EXPECT_NEAR(std::stod(ed_json.substr(ed_json.find("\"range\":") + 8)), std::stod(rows[4][11]), 1e-5);
   const auto ep = run_cli("eval-pose --odometry-dir " + (dir / "odom").string() + " --sequence 00 --checkpoint " +
                           (run / "ckpt_00000006.pt").string() + " --out " + (dir / "ep").string());
   ASSERT_EQ(ep.exit_code, 0) << ep.output;
