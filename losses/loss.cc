@@ -140,7 +140,8 @@ LossTerms sfm_loss(const Tensor& target, const Tensor& sources, const Tensor& K,
     // Summed over sources, a pixel outside a source costs nothing there. For
     // the minimum over sources that zero would always win, so instead a pixel
     // outside a source is never that source's minimum (monodepth2 leaves the
-    // choice to the sources that see it); a pixel no source sees costs nothing.
+    // choice to the sources that see it); a pixel no source sees costs nothing
+    // (with automasking, the unwarped error, which carries no gradient).
     if (opt.validity_mask && !opt.min_reprojection) err = err * valid;
     if (use_mask) {
       auto logits = exp_logits[s];
