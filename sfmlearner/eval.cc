@@ -44,6 +44,19 @@ void divide_metrics(DepthMetrics& m, double n) {
   m.abs_rel /= n, m.sq_rel /= n, m.rmse /= n, m.rmse_log /= n, m.a1 /= n, m.a2 /= n, m.a3 /= n, m.range /= n;
 }
 
+namespace {
+// The depth range: least-squares slope of log p on log g (scale-free), p floored at `floor`.
+double log_log_slope(const std::vector<double>& g, const std::vector<double>& p, double floor) {
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (size_t i = 0; i < g.size(); ++i) {
+    const double x = std::log(g[i]), y = std::log(std::max(p[i], floor));
+    sx += x, sy += y, sxx += x * x, sxy += x * y;
+  }
+  const double n = static_cast<double>(g.size()), var = n * sxx - sx * sx;
+  return var > 0 ? (n * sxy - sx * sy) / var : 0.0;
+}
+}  // namespace
+
 bool depth_metrics(const cv::Mat& gt, const cv::Mat& pred_in, const DepthEvalOptions& o, DepthMetrics& m) {
   if (gt.size() != pred_in.size()) throw Error("depth_metrics: prediction and ground truth differ in size");
   const cv::Rect crop = o.eigen_crop ? eigen_crop(gt.rows, gt.cols) : cv::Rect(0, 0, gt.cols, gt.rows);
@@ -59,19 +72,7 @@ bool depth_metrics(const cv::Mat& gt, const cv::Mat& pred_in, const DepthEvalOpt
     }
   }
   if (g.empty()) return false;
-  {
-    // The depth range: least-squares slope of log p on log g (scale-free).
-    double mg = 0, mp = 0;
-    for (size_t i = 0; i < g.size(); ++i) mg += std::log(g[i]), mp += std::log(std::max(p[i], o.min_depth));
-    mg /= static_cast<double>(g.size()), mp /= static_cast<double>(g.size());
-    double cov = 0, var = 0;
-    for (size_t i = 0; i < g.size(); ++i) {
-      const double dg = std::log(g[i]) - mg;
-      cov += dg * (std::log(std::max(p[i], o.min_depth)) - mp);
-      var += dg * dg;
-    }
-    m.range = var > 0 ? cov / var : 0.0;
-  }
+  m.range = log_log_slope(g, p, o.min_depth);
   auto clamp = [&](std::vector<double>& v) {
     for (auto& x : v) x = std::clamp(x, o.min_depth, o.max_depth);
   };

@@ -149,19 +149,14 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   std::snprintf(cap, sizeof(cap), " (cap %g m)", o.protocol.max_depth);
   r.table_markdown = metrics_header_markdown() + metrics_row_markdown(o.name + cap, r.mean);
   if (r.has_baseline) r.table_markdown += metrics_row_markdown(std::string("train set mean") + cap, r.baseline);
-  {
-    char line[256];
-    std::snprintf(line, sizeof(line),
-                  "\nDepth range (slope of log predicted on log true depth; 1: the true range, 0: a constant): "
-                  "%s %.2f",
-                  o.name.c_str(), r.mean.range);
-    r.table_markdown += line;
-    if (r.has_baseline) {
-      std::snprintf(line, sizeof(line), ", train set mean %.2f", r.baseline.range);
-      r.table_markdown += line;
-    }
-    r.table_markdown += "\n";
-  }
+  auto two_digits = [](double v) {
+    char b[32];
+    std::snprintf(b, sizeof(b), "%.2f", v);
+    return std::string(b);
+  };
+  r.table_markdown += "\nDepth range (slope of log predicted on log true depth; 1: the true range, 0: a constant): " +
+                      o.name + " " + two_digits(r.mean.range) +
+                      (r.has_baseline ? ", train set mean " + two_digits(r.baseline.range) : std::string()) + "\n";
   if (!o.out_dir.empty()) {
     fs::create_directories(o.out_dir);
     const fs::path out(o.out_dir);
