@@ -49,6 +49,7 @@ void visit(Config& c, Visitor& v) {
     v.field("ssim_weight", c.loss.ssim_weight);
     v.field("min_reprojection", c.loss.min_reprojection);
     v.field("automask", c.loss.automask);
+    v.field("automask_from_step", c.loss.automask_from_step);
     v.field("smoothness", c.loss.smoothness);
     v.field("smooth_on_depth", c.loss.smooth_on_depth);
     v.field("full_res_warp", c.loss.full_res_warp);
@@ -249,6 +250,9 @@ void Config::validate(const std::string& o) const {
   require(loss.exp_weight >= 0, o, "loss.exp_weight", loss.exp_weight, "expected >= 0");
   require(loss.ssim_weight >= 0 && loss.ssim_weight <= 1, o, "loss.ssim_weight", loss.ssim_weight, "expected 0..1");
   require(one_of(loss.smoothness, {"second_order", "edge_aware"}), o, "loss.smoothness", loss.smoothness, "expected second_order or edge_aware");
+  require(loss.automask_from_step >= 0, o, "loss.automask_from_step", loss.automask_from_step, "expected >= 0");
+  require(loss.automask_from_step == 0 || loss.automask, o, "loss.automask_from_step", loss.automask_from_step,
+          "expected loss.automask: true (it says when automasking starts)");
   require(one_of(loss.padding, {"zeros", "border"}), o, "loss.padding", loss.padding, "expected zeros or border");
   require(optim.batch_size >= 1, o, "optim.batch_size", optim.batch_size, "expected >= 1");
   require(optim.lr > 0 && optim.lr < 1, o, "optim.lr", optim.lr, "expected a learning rate in (0, 1)");

@@ -44,6 +44,7 @@ struct LossConfig {
   double ssim_weight = 0.0;        // 0.85 for the SSIM + L1 mix
   bool min_reprojection = false;
   bool automask = false;
+  int64_t automask_from_step = 0;  // automasking starts at this step (0: from the first)
   std::string smoothness = "second_order";  // second_order | edge_aware
   bool smooth_on_depth = false;    // PyTorch port: smoothness on depth, /2.3 per scale
   bool full_res_warp = false;      // monodepth2: warp at full resolution

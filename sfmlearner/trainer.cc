@@ -83,9 +83,13 @@ StepResult Trainer::compute_losses(const Batch& batch) {
   } else {
     pe = pose_net_->forward(batch.target, stacked);
   }
+  // Automasking from loss.automask_from_step on: before it, every pixel
+  // trains the pose, which the mask would hold back while depth is unformed.
+  auto options = loss_options_;
+  if (step_ < config_.loss.automask_from_step) options.automask = false;
   StepResult r;
   r.terms = losses::sfm_loss(batch.target, batch.sources, batch.K, disp.disparities, pe.pose, pe.exp_logits,
-                             loss_options_);
+                             options);
   r.disparity = disp.disparities[0].detach();
   r.pose = pe.pose.detach();
   if (!pe.exp_logits.empty()) r.explainability = models::explainability_mask(pe.exp_logits[0]).detach();

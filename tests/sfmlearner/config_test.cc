@@ -97,6 +97,13 @@ TEST(Config, PoseBatchNormGivesPoseExpNetAloneBatchNorm) {
   EXPECT_TRUE(reverse.data.time_reverse);
 }
 
+TEST(Config, AutomaskFromStepNeedsAutomasking) {
+  EXPECT_EQ(parse_config("loss: {automask: true, automask_from_step: 750}\n", "t.yaml").loss.automask_from_step, 750);
+  EXPECT_NE(error_of("loss: {automask_from_step: 750}\n").find("expected loss.automask: true"), std::string::npos)
+      << error_of("loss: {automask_from_step: 750}\n");
+  EXPECT_NE(error_of("loss: {automask: true, automask_from_step: -1}\n").find("expected >= 0"), std::string::npos);
+}
+
 TEST(Config, ResolvedYamlRoundTrips) {
   auto c = load_config(configs() + "kitti_depth.yaml", {"optim.lr=3.3e-5", "loss.ssim_weight=0.85"});
   const auto yaml = to_yaml(c);

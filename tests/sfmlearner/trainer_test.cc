@@ -99,6 +99,32 @@ TEST(Trainer, NanLossStopsNamingTheStepAndTermAndKeepsTheCheckpoint) {
   EXPECT_EQ(again.step(), 1);
 }
 
+TEST(Trainer, AutomaskingStartsAtItsStep) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
+  SnippetDataset ds((dir / "data").string(), "train", 3, 32, 64, Augmentation{});
+  LoaderOptions lo;
+  lo.batch_size = 2;
+  lo.num_workers = 0;
+  Loader loader(ds, lo);
+  const auto batch = loader.next();
+  // The photometric term of three steps on one batch, each run from the same seed.
+  auto losses = [&](const std::string& loss) {
+    auto cfg = tiny_config(dir / "data", dir / "run", 3);
+    cfg = parse_config(to_yaml(cfg), "t.yaml", {"model.explainability=false", "loss.automask=" + std::string(loss == "off" ? "false" : "true"),
+                                                 "loss.automask_from_step=" + std::string(loss == "from2" ? "2" : "0")});
+    Trainer t(cfg, torch::kCPU);
+    std::vector<double> out;
+    for (int i = 0; i < 3; ++i) out.push_back(t.train_step(batch).terms.photometric.item<double>());
+    return out;
+  };
+  const auto off = losses("off"), on = losses("on"), from2 = losses("from2");
+  EXPECT_NE(on[0], off[0]);  // automasking changes the term, so the equalities below say something
+  EXPECT_EQ(from2[0], off[0]);
+  EXPECT_EQ(from2[1], off[1]);
+  EXPECT_NE(from2[2], off[2]);  // the third step (step index 2) is masked
+}
+
 TEST(Trainer, CheckpointErrorsNameTheFile) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
