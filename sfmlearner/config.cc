@@ -72,6 +72,7 @@ void visit(Config& c, Visitor& v) {
     v.field("device", c.train.device);
     v.field("out_dir", c.train.out_dir);
     v.field("init_checkpoint", c.train.init_checkpoint);
+    v.field("freeze_pose_from_step", c.train.freeze_pose_from_step);
     v.field("oracle", c.train.oracle);
     v.field("oracle_scale", c.train.oracle_scale);
     v.field("log_every", c.train.log_every);
@@ -276,6 +277,8 @@ void Config::validate(const std::string& o) const {
   require(one_of(train.dist_backend, {"auto", "gloo", "nccl"}), o, "train.dist_backend", train.dist_backend,
           "expected auto, gloo or nccl");
   require(train.dist_timeout_s > 0, o, "train.dist_timeout_s", train.dist_timeout_s, "expected > 0");
+  require(train.freeze_pose_from_step >= 0, o, "train.freeze_pose_from_step", train.freeze_pose_from_step,
+          "expected >= 0 (0: never)");
   require(one_of(train.oracle, {"none", "pose"}), o, "train.oracle", train.oracle, "expected none or pose");
   require(train.oracle == "none" || model.rotation == "euler", o, "train.oracle", train.oracle,
           "expected model.rotation: euler (the true motion is given as Euler angles)");

@@ -69,6 +69,7 @@ struct TrainConfig {
   std::string device = "auto";     // auto | cpu | cuda | cuda:N
   std::string out_dir = "runs/default";
   std::string init_checkpoint;     // start the networks from this checkpoint (fine-tuning)
+  int64_t freeze_pose_from_step = 0;  // PoseExpNet stops learning at this step (0: never)
   std::string oracle = "none";     // none | pose: the true motion (snippets' _pose.txt) replaces PoseExpNet's
   double oracle_scale = 0.05;      // network units per metre of the true translation (depths of 2-200 m at
                                    // disparities 10-0.1, DispNet's 10 sigmoid + 0.01 away from its saturation)

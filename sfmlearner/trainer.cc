@@ -80,6 +80,12 @@ StepResult Trainer::compute_losses(const Batch& batch) {
     auto v = geometry::mat_to_pose_vec(batch.gt_pose.reshape({b * n, 3, 4}));
     v.narrow(1, 0, 3).mul_(config_.train.oracle_scale);
     pe.pose = v.reshape({b, n, 6});
+  } else if (pose_frozen()) {
+    // Frozen: PoseExpNet's motion is a constant of the step (no graph, no
+    // batch-norm statistics updated), so only DispNet learns.
+    torch::NoGradGuard no_grad;
+    pose_net_->eval();
+    pe = pose_net_->forward(batch.target, stacked);
   } else {
     pe = pose_net_->forward(batch.target, stacked);
   }
@@ -132,10 +138,16 @@ StepResult Trainer::train_step(const Batch& batch) {
   auto result = compute_losses(batch);
   check_finite(result.terms);
   optimizer_->zero_grad();
+  if (pose_frozen()) {
+    // Adam skips a parameter without a gradient; a zero one would still move
+    // it by its momentum.
+    for (auto& p : pose_net_->parameters()) p.mutable_grad() = torch::Tensor();
+  }
   result.terms.total.backward();
   if (gradient_hook) {
     auto grads = std::vector<torch::Tensor>();
-    for (const auto& p : parameters()) grads.push_back(p.grad());
+    for (const auto& p : parameters())  // every rank freezes at the same step: the same list
+      if (p.grad().defined()) grads.push_back(p.grad());
     gradient_hook(grads);
   }
   check_gradients();

@@ -67,6 +67,9 @@ class Trainer {
  private:
   void check_finite(const losses::LossTerms& terms) const;
   void check_gradients() const;
+  bool pose_frozen() const {
+    return config_.train.freeze_pose_from_step > 0 && step_ >= config_.train.freeze_pose_from_step;
+  }
 
   Config config_;
   torch::Device device_;

@@ -125,6 +125,39 @@ TEST(Trainer, AutomaskingStartsAtItsStep) {
   EXPECT_NE(from2[2], off[2]);  // the third step (step index 2) is masked
 }
 
+TEST(Trainer, FrozenPoseNetStopsLearningAndDispNetGoesOn) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
+  SnippetDataset ds((dir / "data").string(), "train", 3, 32, 64, Augmentation{});
+  LoaderOptions lo;
+  lo.batch_size = 2;
+  lo.num_workers = 0;
+  Loader loader(ds, lo);
+  const auto batch = loader.next();
+  auto cfg = tiny_config(dir / "data", dir / "run", 4);
+  cfg = parse_config(to_yaml(cfg), "t.yaml", {"train.freeze_pose_from_step=2"});
+  Trainer t(cfg, torch::kCPU);
+  auto snapshot = [](torch::nn::Module& m) {
+    std::vector<torch::Tensor> out;
+    for (auto& p : m.parameters()) out.push_back(p.detach().clone());
+    return out;
+  };
+  auto same = [](const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+    for (size_t i = 0; i < a.size(); ++i)
+      if (!torch::equal(a[i], b[i])) return false;
+    return true;
+  };
+  const auto pose0 = snapshot(*t.pose_net());
+  t.train_step(batch);
+  t.train_step(batch);
+  const auto pose2 = snapshot(*t.pose_net()), disp2 = snapshot(*t.disp_net());
+  EXPECT_FALSE(same(pose0, pose2));  // steps 1 and 2 train PoseExpNet
+  t.train_step(batch);
+  t.train_step(batch);
+  EXPECT_TRUE(same(pose2, snapshot(*t.pose_net())));  // frozen from step index 2, momentum included
+  EXPECT_FALSE(same(disp2, snapshot(*t.disp_net())));
+}
+
 TEST(Trainer, CheckpointErrorsNameTheFile) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
