@@ -2,6 +2,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 namespace sfm {
 
@@ -17,6 +18,15 @@ struct BenchOptions {
   std::string data_root;   // prepared snippets: measure the loader too
   int loader_workers = 2;
   int loader_batches = 20;
+  std::string config;      // a training config: its size, networks, loss and batch replace the fields above
+  bool profile = false;    // one more step under the autograd profiler: time by operation
+  int profile_top = 20;    // operations listed
+};
+
+struct ProfiledOp {
+  std::string name;        // aten operation (forward or backward)
+  double self_ms = 0;      // time inside it, its callees excluded
+  int64_t calls = 0;
 };
 
 struct BenchResult {
@@ -29,6 +39,11 @@ struct BenchResult {
   double dispnet_gflops = 0;         // achieved in the depth forward
   double conv_gflops = 0;            // 3x3 conv microbenchmark (256 -> 256, channels_last)
   int threads = 0;
+  std::string setting;               // what was timed: size, width, loss
+  double step_gflop = 0;             // convolutions of both networks in one step, forward and backward
+  double step_gflops = 0;            // step_gflop / train_step_s
+  std::vector<ProfiledOp> profile;   // by self time, largest first (with BenchOptions::profile)
+  double profile_total_ms = 0;       // the profiled step's self times summed
   std::string json() const;
   std::string table() const;
 };
@@ -37,5 +52,7 @@ BenchResult run_bench(const BenchOptions& options);
 
 // Multiply-adds x 2 of DispNet's convolutions for one image.
 double dispnet_flops(int64_t height, int64_t width, double width_mult);
+// The same for PoseExpNet on one snippet (the mask decoder where explainability is on).
+double posexpnet_flops(int64_t height, int64_t width, double width_mult, int64_t num_sources, bool explainability);
 
 }  // namespace sfm

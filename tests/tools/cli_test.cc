@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <fstream>
@@ -38,6 +39,41 @@ TEST(Cli, BadArgumentsExitNonZeroWithAMessage) {
   EXPECT_NE(frames.exit_code, 0);
   EXPECT_NE(run_cli("no-such-command").exit_code, 0);
   EXPECT_NE(run_cli("").exit_code, 0);  // a subcommand is required
+}
+
+// bench times a config's own setting (the demo's, say) and, with --profile,
+// lists where a step's time goes by operation.
+TEST(Cli, BenchTimesAConfigsSettingAndProfilesItsStep) {
+  sfm::testing::TempDir dir;
+  const auto cfg = (dir / "tiny.yaml").string();
+  std::ofstream(cfg) << "data: {height: 32, width: 64, seq_length: 3}\n"
+                        "model: {width: 0.125, explainability: false}\n"
+                        "loss: {ssim_weight: 0.85, automask: true}\n"
+                        "optim: {batch_size: 2}\n";
+  const auto r = run_cli("--threads 1 bench --config " + cfg + " --steps 1 --profile --profile-top 5 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto j = nlohmann::json::parse(r.output.substr(r.output.find('{')));
+  const auto setting = j["setting"].get<std::string>();
+  EXPECT_NE(setting.find("2 x 3-frame at 32 x 64, width 0.125"), std::string::npos) << setting;
+  EXPECT_NE(setting.find("SSIM + L1 automask"), std::string::npos) << setting;
+  EXPECT_GT(j["step_gflop"].get<double>(), 0.0);
+  EXPECT_NEAR(j["step_gflops_achieved"].get<double>(), j["step_gflop"].get<double>() / j["train_step_s"].get<double>(),
+              1e-6 * j["step_gflops_achieved"].get<double>());
+  ASSERT_EQ(j["profile"].size(), 5u);
+  double last = 1e30;
+  for (const auto& op : j["profile"]) {  // largest first
+    EXPECT_LE(op["self_ms"].get<double>(), last);
+    last = op["self_ms"].get<double>();
+    EXPECT_GE(op["calls"].get<int>(), 1);
+  }
+  EXPECT_GT(j["profile_total_ms"].get<double>(), j["profile"][0]["self_ms"].get<double>());
+  // The config says the size: a size flag beside it is refused.
+  const auto both = run_cli("bench --config " + cfg + " --height 64");
+  EXPECT_NE(both.exit_code, 0);
+  EXPECT_NE(both.output.find("excludes"), std::string::npos) << both.output;
+  const auto missing = run_cli("bench --config " + (dir / "none.yaml").string());
+  EXPECT_NE(missing.exit_code, 0);
+  EXPECT_NE(missing.output.find("none.yaml"), std::string::npos) << missing.output;
 }
 
 }  // namespace
