@@ -1,5 +1,6 @@
 add_library(sfm_losses
   loss.cc
+  ssim.cc
 )
 target_include_directories(sfm_losses PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>

@@ -58,7 +58,7 @@ Tensor edge_aware_smoothness(const Tensor& disp, const Tensor& image) {
   return (dx(d).abs() * torch::exp(-ix)).mean() + (dy(d).abs() * torch::exp(-iy)).mean();
 }
 
-Tensor ssim_distance(const Tensor& x, const Tensor& y) {
+Tensor ssim_distance_reference(const Tensor& x, const Tensor& y) {
   constexpr double c1 = 0.01 * 0.01, c2 = 0.03 * 0.03;
   auto pad = [](const Tensor& t) { return F::pad(t, F::PadFuncOptions({1, 1, 1, 1}).mode(torch::kReflect)); };
   auto pool = [](const Tensor& t) { return F::avg_pool2d(t, F::AvgPool2dFuncOptions(3).stride(1)); };

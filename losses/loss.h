@@ -55,7 +55,10 @@ torch::Tensor second_order_smoothness(const torch::Tensor& map);
 // Edge-aware first-order smoothness of mean-normalised disparity. disp [B,1,h,w], image [B,3,h,w].
 torch::Tensor edge_aware_smoothness(const torch::Tensor& disp, const torch::Tensor& image);
 // Per-pixel (1 - SSIM) / 2 with 3x3 windows and reflection padding. [B,C,h,w] -> [B,C,h,w].
+// On the CPU one fused kernel each way (losses/ssim.cc); elsewhere the ATen form.
 torch::Tensor ssim_distance(const torch::Tensor& x, const torch::Tensor& y);
+// The same from ATen operations (reflect pad, 3x3 average pooling): the straightforward objective.
+torch::Tensor ssim_distance_reference(const torch::Tensor& x, const torch::Tensor& y);
 // Per-pixel photometric error averaged over channels: [B,C,h,w] x 2 -> [B,1,h,w].
 torch::Tensor photometric_error(const torch::Tensor& warped, const torch::Tensor& target, double ssim_weight);
 // Cross-entropy of each logit pair against label 1 ("explainable"), averaged

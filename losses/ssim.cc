@@ -1,0 +1,151 @@
+// SSIM distance as one forward and one backward kernel.
+//
+// The straightforward form (reflect-pad by 1, five 3 x 3 average poolings, a
+// dozen element-wise ops, each with its autograd node) was the largest cost of
+// the demo's training step: ATen's NCHW avg_pool2d alone took about a fifth of
+// it (`sfmlearner bench --config configs/demo.yaml --profile`). Here each
+// image plane is read once per pass, the window sums are taken directly and
+// the backward scatters each window's gradient onto its nine pixels. The
+// result equals the straightforward objective, gradients included
+// (tests/losses/ssim_test.cc compares both in float64).
+#include <ATen/Dispatch.h>
+#include <ATen/Parallel.h>
+
+#include "losses/loss.h"
+
+namespace sfm::losses {
+
+namespace {
+
+using torch::Tensor;
+using torch::autograd::AutogradContext;
+using torch::autograd::tensor_list;
+
+constexpr double kC1 = 0.01 * 0.01, kC2 = 0.03 * 0.03;
+
+// Reflect padding by one: -1 -> 1, n -> n - 2.
+inline int64_t reflect(int64_t i, int64_t n) { return i < 0 ? -i : (i >= n ? 2 * n - 2 - i : i); }
+
+// The window's moments at output pixel (i, j) of one plane.
+template <typename T>
+struct Moments {
+  T mx, my, exx, eyy, exy;
+};
+
+template <typename T>
+inline Moments<T> moments(const T* x, const T* y, int64_t h, int64_t w, int64_t i, int64_t j) {
+  T sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0;
+  for (int64_t di = -1; di <= 1; ++di) {
+    const int64_t r = reflect(i + di, h) * w;
+    for (int64_t dj = -1; dj <= 1; ++dj) {
+      const int64_t k = r + reflect(j + dj, w);
+      const T a = x[k], b = y[k];
+      sx += a, sy += b, sxx += a * a, syy += b * b, sxy += a * b;
+    }
+  }
+  constexpr T inv = T(1) / T(9);
+  return {sx * inv, sy * inv, sxx * inv, syy * inv, sxy * inv};
+}
+
+template <typename T>
+void forward_kernel(const T* x, const T* y, T* out, int64_t planes, int64_t h, int64_t w) {
+  at::parallel_for(0, planes, 1, [&](int64_t begin, int64_t end) {
+    for (int64_t p = begin; p < end; ++p) {
+      const T *xp = x + p * h * w, *yp = y + p * h * w;
+      T* op = out + p * h * w;
+      for (int64_t i = 0; i < h; ++i) {
+        for (int64_t j = 0; j < w; ++j) {
+          const auto m = moments(xp, yp, h, w, i, j);
+          const T sxx = m.exx - m.mx * m.mx, syy = m.eyy - m.my * m.my, sxy = m.exy - m.mx * m.my;
+          const T num = (2 * m.mx * m.my + T(kC1)) * (2 * sxy + T(kC2));
+          const T den = (m.mx * m.mx + m.my * m.my + T(kC1)) * (sxx + syy + T(kC2));
+          const T v = (1 - num / den) / 2;
+          op[i * w + j] = v < 0 ? T(0) : (v > 1 ? T(1) : v);
+        }
+      }
+    }
+  });
+}
+
+// d loss / d x and d y from d loss / d out. Per output pixel the gradients of
+// the window's moments, then each onto the nine pixels the window read
+// (through the reflection, so a border pixel read twice gets both).
+template <typename T>
+void backward_kernel(const T* x, const T* y, const T* g, T* gx, T* gy, int64_t planes, int64_t h, int64_t w) {
+  at::parallel_for(0, planes, 1, [&](int64_t begin, int64_t end) {
+    for (int64_t p = begin; p < end; ++p) {
+      const int64_t off = p * h * w;
+      const T *xp = x + off, *yp = y + off, *gp = g + off;
+      T *gxp = gx ? gx + off : nullptr, *gyp = gy ? gy + off : nullptr;
+      for (int64_t i = 0; i < h; ++i) {
+        for (int64_t j = 0; j < w; ++j) {
+          const T go = gp[i * w + j];
+          if (go == 0) continue;
+          const auto m = moments(xp, yp, h, w, i, j);
+          const T sxx = m.exx - m.mx * m.mx, syy = m.eyy - m.my * m.my, sxy = m.exy - m.mx * m.my;
+          const T n1 = 2 * m.mx * m.my + T(kC1), n2 = 2 * sxy + T(kC2);
+          const T d1 = m.mx * m.mx + m.my * m.my + T(kC1), d2 = sxx + syy + T(kC2);
+          const T num = n1 * n2, den = d1 * d2;
+          const T v = (1 - num / den) / 2;
+          if (v < 0 || v > 1) continue;  // clamped: no gradient (ATen's clamp passes it at the bounds)
+          const T gnum = -go / (2 * den), gden = go * num / (2 * den * den);
+          const T gn1 = gnum * n2, gn2 = gnum * n1, gd1 = gden * d2, gd2 = gden * d1;
+          const T gsxy = 2 * gn2, gsxx = gd2, gsyy = gd2;
+          const T gmx = gn1 * 2 * m.my + gd1 * 2 * m.mx - 2 * m.mx * gsxx - m.my * gsxy;
+          const T gmy = gn1 * 2 * m.mx + gd1 * 2 * m.my - 2 * m.my * gsyy - m.mx * gsxy;
+          constexpr T inv = T(1) / T(9);
+          for (int64_t di = -1; di <= 1; ++di) {
+            const int64_t r = reflect(i + di, h) * w;
+            for (int64_t dj = -1; dj <= 1; ++dj) {
+              const int64_t k = r + reflect(j + dj, w);
+              if (gxp) gxp[k] += inv * (gmx + 2 * xp[k] * gsxx + yp[k] * gsxy);
+              if (gyp) gyp[k] += inv * (gmy + 2 * yp[k] * gsyy + xp[k] * gsxy);
+            }
+          }
+        }
+      }
+    }
+  });
+}
+
+class SsimFunction : public torch::autograd::Function<SsimFunction> {
+ public:
+  static Tensor forward(AutogradContext* ctx, const Tensor& x, const Tensor& y) {
+    auto xc = x.contiguous(), yc = y.contiguous();
+    auto out = torch::empty_like(xc);
+    const int64_t h = x.size(-2), w = x.size(-1), planes = x.numel() / (h * w);
+    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "ssim_distance", [&] {
+      forward_kernel(xc.data_ptr<scalar_t>(), yc.data_ptr<scalar_t>(), out.data_ptr<scalar_t>(), planes, h, w);
+    });
+    ctx->save_for_backward({xc, yc});
+    return out;
+  }
+
+  static tensor_list backward(AutogradContext* ctx, tensor_list grad_outputs) {
+    const auto saved = ctx->get_saved_variables();
+    const auto &x = saved[0], &y = saved[1];
+    const auto g = grad_outputs[0].contiguous();
+    const bool need_x = ctx->needs_input_grad(0), need_y = ctx->needs_input_grad(1);
+    Tensor gx = need_x ? torch::zeros_like(x) : Tensor(), gy = need_y ? torch::zeros_like(y) : Tensor();
+    const int64_t h = x.size(-2), w = x.size(-1), planes = x.numel() / (h * w);
+    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "ssim_distance_backward", [&] {
+      backward_kernel(x.data_ptr<scalar_t>(), y.data_ptr<scalar_t>(), g.data_ptr<scalar_t>(),
+                      need_x ? gx.data_ptr<scalar_t>() : nullptr, need_y ? gy.data_ptr<scalar_t>() : nullptr,
+                      planes, h, w);
+    });
+    return {gx, gy};
+  }
+};
+
+}  // namespace
+
+Tensor ssim_distance(const Tensor& x, const Tensor& y) {
+  TORCH_CHECK(x.dim() == 4 && x.sizes() == y.sizes(), "ssim_distance: x and y must be [B,C,H,W] of one size, got ",
+              x.sizes(), " and ", y.sizes());
+  TORCH_CHECK(x.size(2) >= 2 && x.size(3) >= 2, "ssim_distance: images must be at least 2 x 2, got ", x.sizes());
+  TORCH_CHECK(x.scalar_type() == y.scalar_type(), "ssim_distance: x and y must have one dtype");
+  if (!x.device().is_cpu()) return ssim_distance_reference(x, y);  // the GPU runs the ATen form
+  return SsimFunction::apply(x, y);
+}
+
+}  // namespace sfm::losses
