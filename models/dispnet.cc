@@ -1,6 +1,7 @@
 #include "models/dispnet.h"
 
 #include <array>
+#include <cmath>
 #include <string>
 
 namespace sfm::models {
@@ -44,6 +45,14 @@ DispNetImpl::DispNetImpl(DispNetOptions opts) : options(opts) {
     in = c;
   }
   init_weights(*this);
+  if (options.initial_disparity > 0) {
+    const double d = options.initial_disparity;
+    TORCH_CHECK(d > kMinDisp && d < kMinDisp + kDispScale, "DispNet: initial_disparity must be in (", kMinDisp, ", ",
+                kMinDisp + kDispScale, "), got ", d);
+    const double p = (d - kMinDisp) / kDispScale;  // sigmoid(bias) = p
+    torch::NoGradGuard no_grad;
+    for (auto& head : disp_heads) head->bias.fill_(std::log(p / (1 - p)));
+  }
 }
 
 DispNetOutput DispNetImpl::forward(const torch::Tensor& image) {

@@ -13,6 +13,9 @@ struct DispNetOptions {
   double width = 1.0;         // channel multiplier; 1.0 is the paper's network
   bool batch_norm = false;    // the reference code uses none (its best numbers)
   Align align = Align::Resize;
+  // The disparity the untrained network predicts, through the prediction
+  // layers' bias; 0 keeps the reference's zero bias (10 sigmoid(0) + 0.01 = 5.01).
+  double initial_disparity = 0;
 };
 
 struct DispNetOutput {

@@ -38,6 +38,7 @@ void visit(Config& c, Visitor& v) {
     v.field("pose_width", c.model.pose_width);
     v.field("batch_norm", c.model.batch_norm);
     v.field("pose_batch_norm", c.model.pose_batch_norm);
+    v.field("disp_init", c.model.disp_init);
     v.field("align", c.model.align);
     v.field("explainability", c.model.explainability);
     v.field("rotation", c.model.rotation);
@@ -245,6 +246,8 @@ void Config::validate(const std::string& o) const {
   require(model.width > 0 && model.width <= 4, o, "model.width", model.width, "expected a multiplier in (0, 4]");
   require(model.pose_width >= 0 && model.pose_width <= 4, o, "model.pose_width", model.pose_width,
           "expected 0 (model.width) or a multiplier in (0, 4]");
+  require(model.disp_init == 0 || (model.disp_init > 0.01 && model.disp_init < 10.01), o, "model.disp_init",
+          model.disp_init, "expected 0 (the reference's zero bias) or a disparity in (0.01, 10.01)");
   require(one_of(model.align, {"resize", "crop"}), o, "model.align", model.align, "expected resize or crop");
   require(one_of(model.rotation, {"euler", "quaternion"}), o, "model.rotation", model.rotation, "expected euler or quaternion");
   require(loss.smooth_weight >= 0, o, "loss.smooth_weight", loss.smooth_weight, "expected >= 0");
@@ -299,6 +302,7 @@ void Config::validate(const std::string& o) const {
 models::DispNetOptions Config::dispnet_options() const {
   models::DispNetOptions o;
   o.width = model.width;
+  o.initial_disparity = model.disp_init;
   o.batch_norm = model.batch_norm;
   o.align = model.align == "crop" ? models::Align::Crop : models::Align::Resize;
   return o;

@@ -70,6 +70,30 @@ TEST(DispNet, SaturatedInputStillGivesDisparityInRange) {
   EXPECT_LE(out.disparities[0].max().item<float>(), 10.01f);
 }
 
+TEST(DispNet, InitialDisparitySetsWhatTheUntrainedNetworkPredicts) {
+  torch::manual_seed(0);
+  const auto image = torch::rand({2, 3, 64, 208}) * 2 - 1;
+  // The median disparity of each scale of an untrained network; the random
+  // weights move it by up to about a factor 2 either way.
+  for (const double initial : {1.0, 0.3}) {
+    DispNetOptions o;
+    o.width = 0.25;
+    o.initial_disparity = initial;
+    DispNet net(o);
+    torch::NoGradGuard no_grad;
+    for (const auto& d : net->forward(image).disparities) {
+      const double m = d.median().item<double>();
+      EXPECT_GT(m, initial / 2) << initial;
+      EXPECT_LT(m, initial * 2) << initial;
+    }
+    for (const auto& head : net->disp_heads)  // sigmoid(bias) * 10 + 0.01 = initial
+      EXPECT_NEAR(10 * torch::sigmoid(head->bias).item<double>() + 0.01, initial, 1e-6);
+  }
+  DispNetOptions bad;
+  bad.initial_disparity = 10.5;
+  EXPECT_THROW(DispNet{bad}, c10::Error);
+}
+
 TEST(PoseExpNet, ShapesAndMasksAt128x416) {
   torch::NoGradGuard no_grad;
   PoseExpNetOptions o;
