@@ -13,8 +13,6 @@ namespace {
 constexpr std::array<int64_t, 7> kEncChannels{32, 64, 128, 256, 512, 512, 512};
 constexpr std::array<int64_t, 7> kEncKernels{7, 5, 3, 3, 3, 3, 3};
 constexpr std::array<int64_t, 7> kDecChannels{512, 512, 256, 128, 64, 32, 16};  // k = 7 .. 1
-constexpr double kDispScale = 10.0;
-constexpr double kMinDisp = 0.01;
 }  // namespace
 
 DispNetImpl::DispNetImpl(DispNetOptions opts) : options(opts) {

@@ -9,6 +9,10 @@
 
 namespace sfm::models {
 
+// DispNet's output: kDispScale * sigmoid(x) + kMinDisp, in (0.01, 10.01).
+inline constexpr double kDispScale = 10.0;
+inline constexpr double kMinDisp = 0.01;
+
 struct DispNetOptions {
   double width = 1.0;         // channel multiplier; 1.0 is the paper's network
   bool batch_norm = false;    // the reference code uses none (its best numbers)

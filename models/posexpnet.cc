@@ -12,7 +12,6 @@ constexpr std::array<int64_t, 7> kEncChannels{16, 32, 64, 128, 256, 256, 256};
 constexpr std::array<int64_t, 7> kEncKernels{7, 5, 3, 3, 3, 3, 3};
 constexpr std::array<int64_t, 5> kUpChannels{256, 128, 64, 32, 16};  // upcnv5 .. upcnv1
 constexpr std::array<int64_t, 5> kUpKernels{3, 3, 3, 5, 7};
-constexpr double kPoseScale = 0.01;
 }  // namespace
 
 torch::Tensor explainability_mask(const torch::Tensor& logits) {

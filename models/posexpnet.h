@@ -10,6 +10,9 @@
 
 namespace sfm::models {
 
+// PoseExpNet's pose output is kPoseScale times its last layer's mean.
+inline constexpr double kPoseScale = 0.01;
+
 struct PoseExpNetOptions {
   int64_t num_sources = 2;     // N: 2 for 3-frame snippets, 4 for 5-frame
   bool explainability = true;  // build the mask decoder

@@ -142,7 +142,7 @@ torch::jit::Module script_dispnet(DispNet& net) {
     e.layer("icnv" + l, child(*net, "icnv" + l), "x", "x");
     if (level <= 4) {
       e.layer("disp" + l, child(*net, "disp" + l), "x", "d");
-      e.line("disp = 10.0 * torch.sigmoid(d) + 0.01");
+      e.line("disp = " + num(kDispScale) + " * torch.sigmoid(d) + " + num(kMinDisp));
       have_disp = true;
     }
   }
@@ -171,7 +171,7 @@ torch::jit::Module script_posexpnet(PoseExpNet& net) {
   e.raw("\ndef forward(self, target, sources):\n");
   e.line("f = self.encode(target, sources)");
   e.layer("pose_pred", child(*net, "pose_pred"), "f[7]", "p");
-  e.line("return 0.01 * p.mean([2, 3]).reshape([-1, " + n + ", 6])");
+  e.line("return " + num(kPoseScale) + " * p.mean([2, 3]).reshape([-1, " + n + ", 6])");
   if (o.explainability) {
     e.raw("\ndef explainability(self, target, sources):\n");
     e.line("f = self.encode(target, sources)");

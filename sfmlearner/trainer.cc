@@ -399,14 +399,14 @@ class LogHook : public Hook {
   void after_step(Trainer& t, const StepResult& r, const Batch& batch) override {
     const auto& c = t.config().train;
     // The disparity's distribution is logged too: a network whose disparity
-    // saturates at 10.01 has collapsed to a constant depth.
+    // saturates at its ceiling (within 1 %) has collapsed to a constant depth.
     const auto disp = r.disparity.detach();
     // So is the predicted translation's mean length: until it grows, the
     // photometric term cannot tell near from far.
     const auto trans = r.pose.narrow(2, 0, 3).norm(2, 2).mean().to(disp.dtype());
     window_.push_back(torch::stack({r.terms.total.detach(), r.terms.photometric.detach(),
                                     r.terms.explainability.detach(), r.terms.smoothness.detach(), disp.mean(),
-                                    disp.gt(9.9).to(disp.dtype()).mean(), trans}));
+                                    disp.gt(models::kMinDisp + 0.99 * models::kDispScale).to(disp.dtype()).mean(), trans}));
     const bool last = r.step == c.steps;
     // The first step gets its own row: the curves start at the untrained networks.
     if (r.step % c.log_every == 0 || last || r.step == 1) flush_window(t, r);
