@@ -119,10 +119,11 @@ LossTerms sfm_loss(const Tensor& target, const Tensor& sources, const Tensor& K,
     const auto tgt_s = area_resize(target, h, w);
 
     // The image pair the photometric term compares at this scale.
-    Tensor warp_disp = disp, tgt_cmp = tgt_s, src_cmp;
+    Tensor warp_disp = opt.disp_norm > 0 ? disp * (opt.disp_norm / disp.mean({1, 2, 3}, true)) : disp;
+    Tensor tgt_cmp = tgt_s, src_cmp;
     Tensor K_s;
     if (opt.full_res_warp) {
-      warp_disp = bilinear_resize(disp, H, W);
+      warp_disp = bilinear_resize(warp_disp, H, W);
       tgt_cmp = target;
       src_cmp = sources_flat;
       K_s = K;

@@ -26,6 +26,9 @@ struct LossOptions {
   bool smooth_on_depth = false;   // PyTorch port: smoothness on depth, weight /2.3 per scale
   bool full_res_warp = false;     // monodepth2: upsample disparities, warp at full resolution
   bool validity_mask = false;     // zero the error where samples fall outside the source
+  // > 0: each image's disparity is scaled to this mean before warping (Wang
+  // et al., CVPR 2018), so the depth's scale cannot drift with the pose's.
+  double disp_norm = 0;
   geometry::Padding padding = geometry::Padding::Zeros;
   geometry::RotationMode rotation = geometry::RotationMode::Euler;
 };

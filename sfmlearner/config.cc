@@ -55,6 +55,7 @@ void visit(Config& c, Visitor& v) {
     v.field("smooth_on_depth", c.loss.smooth_on_depth);
     v.field("full_res_warp", c.loss.full_res_warp);
     v.field("validity_mask", c.loss.validity_mask);
+    v.field("disp_norm", c.loss.disp_norm);
     v.field("padding", c.loss.padding);
   });
   v.section("optim", [&] {
@@ -254,6 +255,8 @@ void Config::validate(const std::string& o) const {
   require(loss.exp_weight >= 0, o, "loss.exp_weight", loss.exp_weight, "expected >= 0");
   require(loss.ssim_weight >= 0 && loss.ssim_weight <= 1, o, "loss.ssim_weight", loss.ssim_weight, "expected 0..1");
   require(one_of(loss.smoothness, {"second_order", "edge_aware"}), o, "loss.smoothness", loss.smoothness, "expected second_order or edge_aware");
+  require(loss.disp_norm >= 0 && loss.disp_norm <= 10, o, "loss.disp_norm", loss.disp_norm,
+          "expected 0 (off) or the mean disparity to warp with, in (0, 10]");
   require(loss.automask_from_step >= 0, o, "loss.automask_from_step", loss.automask_from_step, "expected >= 0");
   require(loss.automask_from_step == 0 || loss.automask, o, "loss.automask_from_step", loss.automask_from_step,
           "expected loss.automask: true (it says when automasking starts)");
@@ -331,6 +334,7 @@ losses::LossOptions Config::loss_options() const {
   o.smooth_on_depth = loss.smooth_on_depth;
   o.full_res_warp = loss.full_res_warp;
   o.validity_mask = loss.validity_mask;
+  o.disp_norm = loss.disp_norm;
   o.padding = loss.padding == "border" ? geometry::Padding::Border : geometry::Padding::Zeros;
   o.rotation = model.rotation == "quaternion" ? geometry::RotationMode::Quaternion : geometry::RotationMode::Euler;
   return o;

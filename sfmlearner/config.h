@@ -50,6 +50,7 @@ struct LossConfig {
   bool smooth_on_depth = false;    // PyTorch port: smoothness on depth, /2.3 per scale
   bool full_res_warp = false;      // monodepth2: warp at full resolution
   bool validity_mask = false;      // zero the error of out-of-image samples
+  double disp_norm = 0;            // > 0: warp with each disparity scaled to this mean (Wang et al. 2018)
   std::string padding = "zeros";   // zeros (reference) | border
 };
 

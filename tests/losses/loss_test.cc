@@ -107,6 +107,23 @@ TEST(SfmLoss, PerfectWarpGivesZeroPhotometricLossAtValidPixels) {
   EXPECT_EQ(t.warped.sizes().vec(), (std::vector<int64_t>{2, 2, 3, 32, 64}));
 }
 
+TEST(SfmLoss, DispNormMakesTheWarpBlindToTheDisparitysScale) {
+  // The plane's true disparity is 0.1: with disp_norm 0.1 the warp sees it
+  // whatever scale the network predicts it at; without, 7 x is a wrong depth.
+  auto s = plane_scene();
+  std::vector<Tensor> scaled;
+  for (const auto& d : s.disp) scaled.push_back(7.0 * d);
+  LossOptions o;
+  o.validity_mask = true;
+  o.smooth_weight = 0;
+  const double wrong = sfm_loss(s.target, s.sources, s.K, scaled, s.pose, {}, o).photometric.item<double>();
+  EXPECT_GT(wrong, 0.05);
+  o.disp_norm = 0.1;
+  EXPECT_NEAR(sfm_loss(s.target, s.sources, s.K, scaled, s.pose, {}, o).photometric.item<double>(), 0.0, 1e-9);
+  o.full_res_warp = true;
+  EXPECT_NEAR(sfm_loss(s.target, s.sources, s.K, scaled, s.pose, {}, o).photometric.item<double>(), 0.0, 1e-9);
+}
+
 TEST(SfmLoss, ReferenceLossHasOutOfImageErrorOnlyAtTheBorder) {
   // Zero padding without the validity mask (the reference): only the one
   // column that leaves the image contributes.
