@@ -105,6 +105,15 @@ TEST(Config, AutomaskFromStepNeedsAutomasking) {
   EXPECT_NE(error_of("train: {freeze_pose_from_step: -5}\n").find("train.freeze_pose_from_step"), std::string::npos);
 }
 
+TEST(Config, DisparityStartAndNormalisationAreChecked) {
+  const auto c = parse_config("model: {disp_init: 1.0}\nloss: {disp_norm: 1.0}\n", "t.yaml");
+  EXPECT_DOUBLE_EQ(c.dispnet_options().initial_disparity, 1.0);
+  EXPECT_DOUBLE_EQ(c.loss_options().disp_norm, 1.0);
+  EXPECT_NE(error_of("model: {disp_init: 12}\n").find("model.disp_init"), std::string::npos);
+  EXPECT_NE(error_of("model: {disp_init: 0.005}\n").find("a disparity in (0.01, 10.01)"), std::string::npos);
+  EXPECT_NE(error_of("loss: {disp_norm: -1}\n").find("loss.disp_norm"), std::string::npos);
+}
+
 TEST(Config, ResolvedYamlRoundTrips) {
   auto c = load_config(configs() + "kitti_depth.yaml", {"optim.lr=3.3e-5", "loss.ssim_weight=0.85"});
   const auto yaml = to_yaml(c);
