@@ -1,4 +1,4 @@
-# sfmlearner demo: one 5-frame depth and pose model sized for two CPU cores (its runs and their learning curves: docs/EXPERIMENTS.md).
+# sfmlearner demo, the depth model: 5-frame snippets, sized for two CPU cores (its runs: docs/EXPERIMENTS.md).
 # data.root, train.out_dir and eval.* (the held-out drive and sequence, every 250 steps) are set by the demo.
 data:
   seq_length: 5
@@ -20,7 +20,7 @@ optim:
   batch_size: 4
   lr: 5.0e-4
 train:
-  steps: 3000
+  steps: 2250
   seed: 0
   device: auto
   log_every: 50

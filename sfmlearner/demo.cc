@@ -6,7 +6,9 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <algorithm>
 #include <filesystem>
+#include <optional>
 #include <sstream>
 
 #include "sfmlearner/config.h"
@@ -155,7 +157,8 @@ DemoResult run_demo(const DemoOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const fs::path root = fs::absolute(o.out_dir);
   const fs::path world = root / "world_kitti_raw", odom = root / "world_kitti_odometry";
-  const fs::path prepared = root / "prepared", run = root / "run", pictures = root / "pictures";
+  const fs::path prepared = root / "prepared", run = root / "run", run_pose = root / "run_pose",
+                 pictures = root / "pictures";
   fs::create_directories(pictures);
 
   // The training config first, so a bad config fails before any work.
@@ -181,6 +184,29 @@ DemoResult run_demo(const DemoOptions& o) {
   };
   overrides.insert(overrides.end(), o.overrides.begin(), o.overrides.end());  // the user's --set wins
   const Config config = load_config(o.config, overrides);
+  // Two models, as the paper trains them: the pose model in its own run on
+  // the same snippets, with its own recipe (docs/EXPERIMENTS.md: without
+  // automasking the pose learns within 750 steps; with it, depth does).
+  const bool two_models = o.pose_config != "none";
+  const std::string pose_config_path =
+      !o.pose_config.empty() ? o.pose_config : (fs::path(o.config).parent_path() / "demo_pose.yaml").string();
+  std::optional<Config> pose_config;
+  if (two_models) {
+    auto po = overrides;
+    po.insert(po.end(), o.pose_overrides.begin(), o.pose_overrides.end());
+    po.push_back("train.out_dir=" + run_pose.string());
+    pose_config = load_config(pose_config_path, po);
+    const auto& a = config.data;
+    const auto& b = pose_config->data;
+    if (b.seq_length != a.seq_length || b.height != a.height || b.width != a.width) {
+      fail(pose_config_path, "data.seq_length, height and width must be the depth config's (" +
+                              std::to_string(a.seq_length) + " frames at " + std::to_string(a.height) + " x " +
+                              std::to_string(a.width) + "): the two runs train on the same snippets");
+    }
+    if (b.seq_length != 5) fail(pose_config_path, "the pose model is scored on 5-frame snippets: data.seq_length must be 5");
+  } else if (!o.pose_overrides.empty()) {
+    fail("--pose-set", "a pose run to override, but --pose-config is none");
+  }
 
   synthesise(o, world, odom);
 
@@ -217,9 +243,31 @@ DemoResult run_demo(const DemoOptions& o) {
   write_file_atomic((run / "run_key.txt").string(), run_key);
   const auto ts = run_training(config, tr);
   const std::string ckpt = latest_checkpoint(run.string());
+  TrainSummary pose_ts = ts;
+  std::string pose_ckpt = ckpt;
+  if (two_models) {
+    const std::string pose_key = prepare_key + to_yaml(*pose_config);
+    TrainRunOptions ptr;
+    ptr.resume = stage_is_current(run_pose, "run_key.txt", pose_key, "pose training run") &&
+                 !latest_checkpoint(run_pose.string()).empty();
+    fs::create_directories(run_pose);
+    write_file_atomic((run_pose / "run_key.txt").string(), pose_key);
+    pose_ts = run_training(*pose_config, ptr);
+    pose_ckpt = latest_checkpoint(run_pose.string());
+  }
 
-  // The learning curve the trainer logged, and the final scores with the eval commands' code.
-  const auto curve = read_learning_curve(run / "heldout.csv");
+  // The learning curve the trainer logged (with two models: the depth run's
+  // depth and the pose run's pose), and the final scores with the eval commands' code.
+  auto curve = read_learning_curve(run / "heldout.csv");
+  if (two_models) {
+    for (auto& c : curve) c.ate = -1;
+    for (const auto& q : read_learning_curve(run_pose / "heldout.csv")) {
+      auto it = std::find_if(curve.begin(), curve.end(), [&](const LearningCurvePoint& c) { return c.step == q.step; });
+      if (it == curve.end()) it = curve.insert(curve.end(), LearningCurvePoint{q.step, -1, -1});
+      it->ate = q.ate;
+    }
+    std::sort(curve.begin(), curve.end(), [](const auto& x, const auto& y) { return x.step < y.step; });
+  }
   eval::EvalDepthOptions ed;
   ed.kitti_dir = world.string();
   ed.test_files = (root / "test_files.txt").string();
@@ -234,7 +282,7 @@ DemoResult run_demo(const DemoOptions& o) {
     eval::EvalPoseOptions ep;
     ep.odometry_dir = odom.string();
     ep.sequence = "00";
-    ep.checkpoint = ckpt;
+    ep.checkpoint = pose_ckpt;
     ep.out_dir = (root / "eval_pose").string();
     ep.seq_length = 5;
     pose = eval::run_eval_pose(ep);
@@ -245,6 +293,13 @@ DemoResult run_demo(const DemoOptions& o) {
 
   // TorchScript models for C++ and Python users; the pictures come from the exported depth model.
   const auto exported = export_checkpoint(ckpt, (root / "models").string());
+  if (two_models) {  // the pose model's files replace the depth run's PoseExpNet
+    const fs::path tmp = root / "models" / "pose_run";
+    const auto p2 = export_checkpoint(pose_ckpt, tmp.string());
+    fs::rename(p2.pose_model, exported.pose_model);
+    fs::rename(p2.pose_weights, exported.pose_weights);
+    fs::remove_all(tmp);
+  }
   spdlog::info("demo: exported {} and {}", exported.depth_model, exported.pose_model);
 
   // Pictures: input, predicted disparity, ground-truth depth for four test frames.
@@ -340,13 +395,21 @@ DemoResult run_demo(const DemoOptions& o) {
     };
     for (const auto& c : curve) table += "| " + std::to_string(c.step) + " | " + cell(c.abs_rel) + " | " + cell(c.ate) + " |\n";
   }
+  std::string pose_line;
+  if (two_models) {
+    char l[256];
+    std::snprintf(l, sizeof(l), "; pose model (%s): steps %lld..%lld, total loss %.4f -> %.4f", pose_config_path.c_str(),
+                  static_cast<long long>(pose_ts.start_step), static_cast<long long>(pose_ts.end_step),
+                  pose_ts.first_total, pose_ts.last_total);
+    pose_line = l;
+  }
   std::snprintf(b, sizeof(b),
-                "\nTraining: steps %lld..%lld, total loss %.4f -> %.4f, photometric %.4f -> %.4f\n"
+                "\nTraining: steps %lld..%lld, total loss %.4f -> %.4f, photometric %.4f -> %.4f%s\n"
                 "Floors: depth abs_rel <= 0.6 x baseline and a1 above it: %s; pose ATE <= 0.7 x mean odometry: %s\n"
                 "Models (TorchScript): %s, %s\n"
                 "Demo time %.1f s. Everything is in %s\n",
                 static_cast<long long>(ts.start_step), static_cast<long long>(ts.end_step), ts.first_total,
-                ts.last_total, ts.first_photometric, ts.last_photometric, depth_floor ? "met" : "NOT met",
+                ts.last_total, ts.first_photometric, ts.last_photometric, pose_line.c_str(), depth_floor ? "met" : "NOT met",
                 pose_model ? (pose_floor ? "met" : "NOT met") : "n/a (3-frame model)", exported.depth_model.c_str(),
                 exported.pose_model.c_str(), seconds, root.c_str());
   table += b;
@@ -362,7 +425,8 @@ DemoResult run_demo(const DemoOptions& o) {
                  {"mean_odometry_ate_std", pose.mean_odometry.std},
                  {"snippets", pose.ate.count},
                  {"t_err_percent", pose.odometry.t_err_percent},
-                 {"r_err_deg_per_100m", pose.odometry.r_err_deg_per_100m}};
+                 {"r_err_deg_per_100m", pose.odometry.r_err_deg_per_100m},
+                 {"run", two_models ? "run_pose" : "run"}};
   }
   j["training"] = {{"start_step", ts.start_step},
                    {"end_step", ts.end_step},
@@ -370,6 +434,13 @@ DemoResult run_demo(const DemoOptions& o) {
                    {"last_total", ts.last_total},
                    {"first_photometric", ts.first_photometric},
                    {"last_photometric", ts.last_photometric}};
+  if (two_models) {
+    j["training_pose"] = {{"config", pose_config_path},
+                          {"start_step", pose_ts.start_step},
+                          {"end_step", pose_ts.end_step},
+                          {"first_total", pose_ts.first_total},
+                          {"last_total", pose_ts.last_total}};
+  }
   j["floors"] = {{"depth", depth_floor}, {"pose", pose_floor}};
   j["learning_curve"] = nlohmann::json::array();
   for (const auto& c : curve) {

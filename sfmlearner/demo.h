@@ -10,7 +10,11 @@ namespace sfm {
 struct DemoOptions {
   std::string out_dir = "demo_out";
   std::string config = "configs/demo.yaml";
-  std::vector<std::string> overrides;  // --set for the training config
+  std::vector<std::string> overrides;  // --set for the training config (both runs)
+  // The pose model's config, trained in its own run on the same snippets:
+  // "" = demo_pose.yaml beside `config`; "none" = one model (the depth run's PoseExpNet).
+  std::string pose_config;
+  std::vector<std::string> pose_overrides;  // --pose-set: the pose run's alone, after --set
   int train_drives = 5;
   int frames_per_drive = 150;
   int test_frames = 150;

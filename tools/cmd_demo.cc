@@ -11,7 +11,11 @@ void add_demo_command(CLI::App& app) {
               "and draw the results (the README's first command)");
   cmd->add_option("--out", o->out_dir, "Output folder (re-runs reuse its data and checkpoints)")->capture_default_str();
   cmd->add_option("--config", o->config, "Training config")->capture_default_str();
-  cmd->add_option("--set", o->overrides, "Override a training config key, e.g. --set train.steps=300");
+  cmd->add_option("--set", o->overrides, "Override a training config key of both runs, e.g. --set train.steps=300");
+  cmd->add_option("--pose-config", o->pose_config,
+                  "The pose model's training config: a second run on the same snippets, whose PoseExpNet is the "
+                  "demo's pose model (default: demo_pose.yaml beside --config; 'none': the depth run's own)");
+  cmd->add_option("--pose-set", o->pose_overrides, "Override a key of the pose run alone (after --set)");
   cmd->add_option("--train-drives", o->train_drives, "Synthetic training drives")->capture_default_str()->check(CLI::Range(1, 50));
   cmd->add_option("--frames", o->frames_per_drive, "Frames per training drive")->capture_default_str()->check(CLI::Range(10, 100000));
   cmd->add_option("--test-frames", o->test_frames, "Frames of the held-out test drive")->capture_default_str()->check(CLI::Range(12, 100000));

@@ -42,7 +42,7 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   EXPECT_GT(j["pose"]["mean_odometry_ate_mean"].get<double>(), 0.0);
   for (const char* f : {"pictures/trajectory.png", "pictures/depth_006.png", "pictures/learning_curve.png",
                         "results.md", "eval_depth/per_image.csv", "eval_pose/per_snippet.csv", "run/config.yaml",
-                        "run/heldout.csv", "models/depth.pt", "models/pose.pt"}) {
+                        "run/heldout.csv", "run_pose/heldout.csv", "models/depth.pt", "models/pose.pt"}) {
     EXPECT_TRUE(fs::exists(dir / "demo" / f)) << f;
   }
   // The learning curve starts at the untrained networks and ends at the last
@@ -52,7 +52,15 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   EXPECT_EQ(curve.front()["step"].get<int>(), 0);
   EXPECT_EQ(curve.back()["step"].get<int>(), 60);
   EXPECT_NEAR(curve.back()["abs_rel"].get<double>(), j["depth"]["ours"]["abs_rel"].get<double>(), 1e-4);
+  // Two models: the pose is the pose run's (demo_pose.yaml beside --config), depth the depth run's.
+  EXPECT_EQ(j["pose"]["run"].get<std::string>(), "run_pose");
+  EXPECT_EQ(j["training_pose"]["end_step"].get<int>(), 60);
+  EXPECT_NE(j["training_pose"]["config"].get<std::string>().find("demo_pose.yaml"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir / "demo/models/pose_run"));
   EXPECT_NEAR(curve.back()["ate"].get<double>(), j["pose"]["ate_mean"].get<double>(), 1e-4);
+  const auto pose_curve = read_text_file((dir / "demo/run_pose/heldout.csv").string());
+  const auto depth_run_curve = read_text_file((dir / "demo/run/heldout.csv").string());
+  EXPECT_NE(pose_curve, depth_run_curve);  // two trainings, not one copied
   EXPECT_NE(r.output.find("Learning curve (held-out"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("(KITTI Eigen 0.403)"), std::string::npos) << r.output;
   // A second run reuses the world, the snippets and the finished training.
@@ -61,6 +69,7 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   EXPECT_NE(again.output.find("reusing the synthetic world"), std::string::npos) << again.output;
   EXPECT_NE(again.output.find("reusing the training snippets"), std::string::npos) << again.output;
   EXPECT_NE(again.output.find("resumed from"), std::string::npos) << again.output;
+  EXPECT_NE(again.output.find("reusing the pose training run"), std::string::npos) << again.output;
   // A changed training config is a new run: nothing of the old one is resumed.
   const auto changed = sfm::testing::run_cli(args + " --set optim.lr=0.0004");
   ASSERT_EQ(changed.exit_code, 0) << changed.output;
@@ -70,6 +79,24 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   EXPECT_EQ(changed.output.find("resumed from"), std::string::npos) << changed.output;
   const auto k = nlohmann::json::parse(read_text_file((dir / "demo/results.json").string()));
   EXPECT_EQ(k["training"]["start_step"].get<int>(), 0);
+}
+
+// The pose run trains on the depth run's snippets: a pose config of another
+// size is refused before any work, naming the file.
+TEST(DemoCli, PoseConfigMustShareTheDepthRunsSnippets) {
+  sfm::testing::TempDir dir;
+  const auto pose = (dir / "pose.yaml").string();
+  std::ofstream(pose) << "data: {seq_length: 5, height: 128, width: 416}\n";
+  const auto r = sfm::testing::run_cli("demo --out " + (dir / "demo").string() + " --config " + SFM_SOURCE_DIR +
+                                       "/configs/demo.yaml --pose-config " + pose);
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.output.find("pose.yaml"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("the two runs train on the same snippets"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir / "demo/world_kitti_raw"));  // nothing synthesised
+  const auto stray = sfm::testing::run_cli("demo --out " + (dir / "demo").string() +
+                                           " --pose-config none --pose-set train.steps=5");
+  EXPECT_NE(stray.exit_code, 0);
+  EXPECT_NE(stray.output.find("--pose-config is none"), std::string::npos) << stray.output;
 }
 
 }  // namespace

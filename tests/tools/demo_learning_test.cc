@@ -1,7 +1,8 @@
 // The method learns: `sfmlearner demo` on its own world and recipe, shortened
 // to 1500 steps, scores depth on the held-out drive better than the mean-depth
 // map of the training drives. The same held-out evaluation as the full demo;
-// nothing here is tuned to the test's frames.
+// nothing here is tuned to the test's frames. The depth model alone (its pose
+// network's): the pose model's run is DemoCli's.
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -14,7 +15,8 @@ namespace {
 TEST(DemoLearning, DepthBeatsTheMeanDepthBaselineWithin1500Steps) {
   sfm::testing::TempDir dir;
   const auto r = sfm::testing::run_cli("demo --out " + (dir / "demo").string() + " --config " + SFM_SOURCE_DIR +
-                                       "/configs/demo.yaml --set train.steps=1500 --set train.image_every=0");
+                                       "/configs/demo.yaml --pose-config none --set train.steps=1500 "
+                                       "--set train.image_every=0");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const auto j = nlohmann::json::parse(read_text_file((dir / "demo/results.json").string()));
   const double ours = j["depth"]["ours"]["abs_rel"].get<double>();

@@ -1,0 +1,30 @@
+# sfmlearner demo, the pose model: the depth model's config without automasking, 750 steps (docs/EXPERIMENTS.md).
+# data.* must be the depth model's (the two runs share the snippets); data.root, train.out_dir and eval.* are set by the demo.
+data:
+  seq_length: 5
+  height: 64
+  width: 208
+  num_workers: 1
+  prefetch: 2
+  random_scale_crop: true
+model:
+  width: 0.25
+  explainability: false
+loss:
+  ssim_weight: 0.85
+  automask: false
+  smoothness: edge_aware
+  smooth_weight: 0.001
+  validity_mask: true
+optim:
+  batch_size: 4
+  lr: 5.0e-4
+train:
+  steps: 750
+  seed: 0
+  device: auto
+  log_every: 50
+  image_every: 500
+  val_every: 500
+  checkpoint_every: 500
+  keep_last: 2
