@@ -187,9 +187,21 @@ DemoResult run_demo(const DemoOptions& o) {
   // Two models, as the paper trains them: the pose model in its own run on
   // the same snippets, with its own recipe (docs/EXPERIMENTS.md: without
   // automasking the pose learns within 750 steps; with it, depth does).
-  const bool two_models = o.pose_config != "none";
+  // By default the pose config is demo_pose.yaml beside --config; a 3-frame
+  // depth model, or a config with none beside it, is one model, as before.
+  bool two_models = o.pose_config != "none";
   const std::string pose_config_path =
       !o.pose_config.empty() ? o.pose_config : (fs::path(o.config).parent_path() / "demo_pose.yaml").string();
+  if (two_models && o.pose_config.empty()) {
+    if (config.data.seq_length != 5) {
+      spdlog::info("demo: a {}-frame depth model: one model, no pose run", config.data.seq_length);
+      two_models = false;
+    } else if (!fs::exists(pose_config_path)) {
+      spdlog::info("demo: no {} beside {}: one model (its own PoseExpNet); --pose-config FILE names a pose run",
+                   pose_config_path, o.config);
+      two_models = false;
+    }
+  }
   std::optional<Config> pose_config;
   if (two_models) {
     auto po = overrides;
@@ -201,11 +213,16 @@ DemoResult run_demo(const DemoOptions& o) {
     if (b.seq_length != a.seq_length || b.height != a.height || b.width != a.width) {
       fail(pose_config_path, "data.seq_length, height and width must be the depth config's (" +
                               std::to_string(a.seq_length) + " frames at " + std::to_string(a.height) + " x " +
-                              std::to_string(a.width) + "): the two runs train on the same snippets");
+                              std::to_string(a.width) + "): the two runs train on the same snippets "
+                              "(--pose-config none: one model)");
     }
-    if (b.seq_length != 5) fail(pose_config_path, "the pose model is scored on 5-frame snippets: data.seq_length must be 5");
+    if (b.seq_length != 5) {
+      fail(pose_config_path, "the pose model is scored on 5-frame snippets: data.seq_length must be 5 "
+                             "(--pose-config none: one model)");
+    }
   } else if (!o.pose_overrides.empty()) {
-    fail("--pose-set", "a pose run to override, but --pose-config is none");
+    fail("--pose-set", "a pose run to override, but there is none (--pose-config none, a 3-frame model, or no "
+                       "demo_pose.yaml beside --config)");
   }
 
   synthesise(o, world, odom);

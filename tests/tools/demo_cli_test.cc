@@ -96,7 +96,19 @@ TEST(DemoCli, PoseConfigMustShareTheDepthRunsSnippets) {
   const auto stray = sfm::testing::run_cli("demo --out " + (dir / "demo").string() +
                                            " --pose-config none --pose-set train.steps=5");
   EXPECT_NE(stray.exit_code, 0);
-  EXPECT_NE(stray.output.find("--pose-config is none"), std::string::npos) << stray.output;
+  EXPECT_NE(stray.output.find("a pose run to override, but there is none"), std::string::npos) << stray.output;
+  // A config with no demo_pose.yaml beside it is one model, as before the pose run existed.
+  const auto own = (dir / "own.yaml").string();
+  std::ofstream(own) << read_text_file(std::string(SFM_SOURCE_DIR) + "/configs/demo.yaml");
+  const auto one = sfm::testing::run_cli("demo --out " + (dir / "one").string() + " --config " + own +
+                                         " --pose-set train.steps=5");
+  EXPECT_NE(one.exit_code, 0);
+  EXPECT_NE(one.output.find("one model (its own PoseExpNet)"), std::string::npos) << one.output;
+  // So is a 3-frame depth model (the pose is scored on 5-frame snippets).
+  const auto three = sfm::testing::run_cli("demo --out " + (dir / "three").string() + " --config " + SFM_SOURCE_DIR +
+                                           "/configs/demo.yaml --set data.seq_length=3 --pose-set train.steps=5");
+  EXPECT_NE(three.exit_code, 0);
+  EXPECT_NE(three.output.find("a 3-frame depth model: one model, no pose run"), std::string::npos) << three.output;
 }
 
 }  // namespace
