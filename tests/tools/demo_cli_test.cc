@@ -93,8 +93,8 @@ TEST(DemoCli, PoseConfigMustShareTheDepthRunsSnippets) {
   EXPECT_NE(r.output.find("pose.yaml"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("the two runs train on the same snippets"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(dir / "demo/world_kitti_raw"));  // nothing synthesised
-  const auto stray = sfm::testing::run_cli("demo --out " + (dir / "demo").string() +
-                                           " --pose-config none --pose-set train.steps=5");
+  const auto stray = sfm::testing::run_cli("demo --out " + (dir / "demo").string() + " --config " + SFM_SOURCE_DIR +
+                                           "/configs/demo.yaml --pose-config none --pose-set train.steps=5");
   EXPECT_NE(stray.exit_code, 0);
   EXPECT_NE(stray.output.find("a pose run to override, but there is none"), std::string::npos) << stray.output;
   // A config with no demo_pose.yaml beside it is one model, as before the pose run existed.
