@@ -33,6 +33,16 @@ std::vector<torch::Tensor> load_params(const std::string& ckpt) {
   return out;
 }
 
+// The first batch (2 snippets) of the 3-frame 32 x 64 snippets in dir/data.
+Batch first_batch(const std::filesystem::path& dir) {
+  SnippetDataset ds((dir / "data").string(), "train", 3, 32, 64, Augmentation{});
+  LoaderOptions lo;
+  lo.batch_size = 2;
+  lo.num_workers = 0;
+  Loader loader(ds, lo);
+  return loader.next();
+}
+
 TEST(Trainer, ResumedRunIsBitwiseIdenticalToAnUninterruptedOne) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 12, 3, 32, 64);
@@ -78,12 +88,7 @@ TEST(Trainer, NanLossStopsNamingTheStepAndTermAndKeepsTheCheckpoint) {
   sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
   const auto cfg = tiny_config(dir / "data", dir / "run", 5);
   Trainer t(cfg, torch::kCPU);
-  SnippetDataset ds((dir / "data").string(), "train", 3, 32, 64, Augmentation{});
-  LoaderOptions lo;
-  lo.batch_size = 2;
-  lo.num_workers = 0;
-  Loader loader(ds, lo);
-  auto batch = loader.next();
+  auto batch = first_batch(dir.path());
   t.train_step(batch);
   const std::string ckpt = (dir / "good.pt").string();
   t.save_checkpoint(ckpt);
@@ -102,12 +107,7 @@ TEST(Trainer, NanLossStopsNamingTheStepAndTermAndKeepsTheCheckpoint) {
 TEST(Trainer, AutomaskingStartsAtItsStep) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
-  SnippetDataset ds((dir / "data").string(), "train", 3, 32, 64, Augmentation{});
-  LoaderOptions lo;
-  lo.batch_size = 2;
-  lo.num_workers = 0;
-  Loader loader(ds, lo);
-  const auto batch = loader.next();
+  const auto batch = first_batch(dir.path());
   // The photometric term of three steps on one batch, each run from the same seed.
   auto losses = [&](const std::string& loss) {
     auto cfg = tiny_config(dir / "data", dir / "run", 3);
@@ -128,12 +128,7 @@ TEST(Trainer, AutomaskingStartsAtItsStep) {
 TEST(Trainer, FrozenPoseNetStopsLearningAndDispNetGoesOn) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
-  SnippetDataset ds((dir / "data").string(), "train", 3, 32, 64, Augmentation{});
-  LoaderOptions lo;
-  lo.batch_size = 2;
-  lo.num_workers = 0;
-  Loader loader(ds, lo);
-  const auto batch = loader.next();
+  const auto batch = first_batch(dir.path());
   auto cfg = tiny_config(dir / "data", dir / "run", 4);
   cfg = parse_config(to_yaml(cfg), "t.yaml", {"train.freeze_pose_from_step=2"});
   Trainer t(cfg, torch::kCPU);
