@@ -4,6 +4,8 @@
 
 #include <torch/torch.h>
 
+#include <array>
+
 #include <vector>
 
 #include "geometry/warp.h"
@@ -41,6 +43,10 @@ struct LossTerms {
   torch::Tensor smoothness;      // weighted, summed over scales
   torch::Tensor warped;          // [B,N,3,H,W] the sources warped at scale 0 (detached)
   torch::Tensor valid;           // [B,N,1,H,W] their validity masks (detached)
+
+  // The scalar terms with their names, in the order every log lists them.
+  static constexpr std::array<const char*, 4> kNames = {"total", "photometric", "explainability", "smoothness"};
+  std::array<torch::Tensor, 4> scalars() const { return {total, photometric, explainability, smoothness}; }
 };
 
 // target [B,3,H,W] and sources [B,N,3,H,W] in [-1, 1]; K [B,3,3] at full

@@ -1,5 +1,6 @@
 add_library(sfmlearner
   bench.cc
+  checkpoint.cc
   config.cc
   dataset.cc
   demo.cc

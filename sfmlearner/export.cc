@@ -8,10 +8,10 @@
 #include <nlohmann/json.hpp>
 
 #include "models/script.h"
+#include "sfmlearner/checkpoint.h"
 #include "sfmlearner/config.h"
 #include "sfmlearner/error.h"
 #include "sfmlearner/text_io.h"
-#include "sfmlearner/trainer.h"
 
 namespace sfm {
 
@@ -66,17 +66,14 @@ void save_weights_atomic(torch::nn::Module& net, const fs::path& path) {
 ExportResult export_checkpoint(const std::string& checkpoint, const std::string& out_dir) {
   if (!fs::exists(checkpoint)) fail(checkpoint, "checkpoint not found");
   ensure_writable_folder(out_dir);
-  Trainer t(checkpoint_config(checkpoint), torch::kCPU);
-  t.load_checkpoint(checkpoint, /*weights_only=*/true);
-  t.disp_net()->eval();
-  t.pose_net()->eval();
-  const Config& cfg = t.config();
+  TrainedNetworks t = load_trained_networks(checkpoint, torch::kCPU);
+  const Config& cfg = t.config;
   fs::create_directories(out_dir);
   const fs::path out(out_dir);
   ExportResult r;
-  r.step = checkpoint_step(checkpoint);
+  r.step = t.step;
 
-  auto depth = models::script_dispnet(t.disp_net());
+  auto depth = models::script_dispnet(t.disp);
   set_int_attributes(depth, cfg);
   json dm = common_meta(cfg, r.step, checkpoint);
   dm["model"] = "depth";
@@ -84,7 +81,7 @@ ExportResult export_checkpoint(const std::string& checkpoint, const std::string&
   r.depth_model = (out / "depth.pt").string();
   save_module_atomic(depth, dm, r.depth_model);
 
-  auto pose = models::script_posexpnet(t.pose_net());
+  auto pose = models::script_posexpnet(t.pose);
   set_int_attributes(pose, cfg);
   json pm = common_meta(cfg, r.step, checkpoint);
   pm["model"] = "pose";
@@ -93,9 +90,14 @@ ExportResult export_checkpoint(const std::string& checkpoint, const std::string&
   pm["sources"] =
       "sources [B,3N,H,W]: the snippet's frames in time order without its middle frame (the target), "
       "concatenated on channels";
+  const bool quaternion = t.rotation == geometry::RotationMode::Quaternion;
+  pm["rotation"] = quaternion ? "quaternion" : "euler";
   pm["methods"] = {{"forward(target, sources) -> pose",
-                    "[B,N,6] = (tx, ty, tz, rx, ry, rz) of source_from_target (p_source = T p_target), "
-                    "R = Rx(rx) Ry(ry) Rz(rz) in radians, translation up to the depth's scale"}};
+                    quaternion ? "[B,N,6] = (tx, ty, tz, qx, qy, qz) of source_from_target (p_source = T p_target), "
+                                 "R from the unit quaternion (1, qx, qy, qz) / |(1, qx, qy, qz)|, translation up to "
+                                 "the depth's scale"
+                               : "[B,N,6] = (tx, ty, tz, rx, ry, rz) of source_from_target (p_source = T p_target), "
+                                 "R = Rx(rx) Ry(ry) Rz(rz) in radians, translation up to the depth's scale"}};
   if (cfg.model.explainability) {
     pm["methods"]["explainability(target, sources) -> mask"] =
         "[B,N,H,W], probability that each target pixel is explained by each source";
@@ -105,8 +107,8 @@ ExportResult export_checkpoint(const std::string& checkpoint, const std::string&
 
   r.depth_weights = (out / "depth_state_dict.pt").string();
   r.pose_weights = (out / "pose_state_dict.pt").string();
-  save_weights_atomic(*t.disp_net(), r.depth_weights);
-  save_weights_atomic(*t.pose_net(), r.pose_weights);
+  save_weights_atomic(*t.disp, r.depth_weights);
+  save_weights_atomic(*t.pose, r.pose_weights);
   return r;
 }
 
@@ -143,6 +145,11 @@ ScriptedModel load_exported_model(const std::string& path, const torch::Device& 
     s.width = j.at("width").get<int64_t>();
     s.seq_length = j.at("seq_length").get<int64_t>();
     s.explainability = j.value("explainability", false);
+    const std::string rotation = j.value("rotation", std::string("euler"));
+    if (rotation != "euler" && rotation != "quaternion") {
+      fail(path, "sfmlearner.json: rotation must be euler or quaternion, got " + rotation);
+    }
+    s.rotation = rotation == "quaternion" ? geometry::RotationMode::Quaternion : geometry::RotationMode::Euler;
   } catch (const json::exception& e) {
     fail(path, std::string("sfmlearner.json is malformed: ") + e.what());
   }
@@ -160,6 +167,7 @@ std::string inspect_model(const std::string& path) {
          " steps (" + j.value("checkpoint", std::string("?")) + ")\n";
   out += "  input         " + j.value("input", std::string()) + "\n";
   if (j.contains("sources")) out += "  sources       " + j["sources"].get<std::string>() + "\n";
+  if (j.contains("rotation")) out += "  rotation      " + j["rotation"].get<std::string>() + "\n";
   for (const auto& [name, what] : j["methods"].items()) out += "  " + name + "\n      " + what.get<std::string>() + "\n";
   out += "  sizes         " + j.value("sizes", std::string()) + "\n";
   int64_t params = 0;

@@ -13,6 +13,8 @@
 
 #include <string>
 
+#include "geometry/transforms.h"
+
 namespace sfm {
 
 inline constexpr const char* kModelMetaFile = "sfmlearner.json";
@@ -33,6 +35,9 @@ struct ScriptedModel {
   std::string kind;       // "depth" | "pose"
   int64_t height = 0, width = 0, seq_length = 0;
   bool explainability = false;
+  // How a pose model's rotation is decoded (its "rotation" entry; files
+  // written before it existed are Euler).
+  geometry::RotationMode rotation = geometry::RotationMode::Euler;
 };
 
 // True when `path` is a model written by export (it carries sfmlearner.json);

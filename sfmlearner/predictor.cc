@@ -7,10 +7,10 @@
 #include <utility>
 
 #include "geometry/transforms.h"
+#include "sfmlearner/checkpoint.h"
 #include "sfmlearner/config.h"
 #include "sfmlearner/error.h"
 #include "sfmlearner/export.h"
-#include "sfmlearner/trainer.h"
 
 namespace sfm {
 
@@ -42,25 +42,19 @@ namespace {
 // The networks of a checkpoint, in eval mode, with the config they were trained with.
 // A model file that is not an exported model is read as a checkpoint; when it
 // is neither, the error says both were tried.
-Trainer load_trained(const std::string& path, torch::Device device) {
+TrainedNetworks load_trained(const std::string& path, torch::Device device) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) {
     fail(path, "model file not found (expected an exported depth.pt/pose.pt or a training checkpoint)");
   }
   if (std::filesystem::is_directory(path, ec)) fail(path, "expected a model file, found a folder");
-  Config config;
   try {
-    config = checkpoint_config(path);
+    return load_trained_networks(path, device);
   } catch (const Error& e) {
     if (std::string(e.what()).find("not a readable sfmlearner checkpoint") == std::string::npos) throw;
     fail(path, "neither an exported model (depth.pt/pose.pt from `sfmlearner export`) nor a training checkpoint "
                "(truncated or corrupt?)");
   }
-  Trainer t(config, device);
-  t.load_checkpoint(path, /*weights_only=*/true);
-  t.disp_net()->eval();
-  t.pose_net()->eval();
-  return t;
 }
 }  // namespace
 
@@ -80,10 +74,10 @@ DepthPredictor::DepthPredictor(const std::string& path, torch::Device device) : 
     impl_->disparity = [module = m.module](const torch::Tensor& x) mutable { return module.forward({x}).toTensor(); };
     return;
   }
-  Trainer t = load_trained(path, device);
-  impl_->height = t.config().data.height;
-  impl_->width = t.config().data.width;
-  impl_->disparity = [net = t.disp_net()](const torch::Tensor& x) mutable { return net->forward(x).disparities[0]; };
+  TrainedNetworks t = load_trained(path, device);
+  impl_->height = t.config.data.height;
+  impl_->width = t.config.data.width;
+  impl_->disparity = [net = t.disp](const torch::Tensor& x) mutable { return net->forward(x).disparities[0]; };
 }
 DepthPredictor::DepthPredictor(models::DispNet net, int64_t height, int64_t width, torch::Device device)
     : impl_(std::make_unique<Impl>()) {
@@ -137,6 +131,7 @@ PoseEstimator::PoseEstimator(const std::string& path, torch::Device device) : im
     impl_->width = m.width;
     impl_->seq_length = m.seq_length;
     impl_->has_masks = m.explainability;
+    impl_->rotation = m.rotation;
     impl_->run = [module = m.module](const torch::Tensor& tgt, const torch::Tensor& src, bool masks) mutable {
       auto pose = module.forward({tgt, src}).toTensor();
       torch::Tensor mask;
@@ -145,13 +140,13 @@ PoseEstimator::PoseEstimator(const std::string& path, torch::Device device) : im
     };
     return;
   }
-  Trainer t = load_trained(path, device);
-  impl_->height = t.config().data.height;
-  impl_->width = t.config().data.width;
-  impl_->seq_length = t.config().data.seq_length;
-  impl_->has_masks = t.config().model.explainability;
-  impl_->rotation = t.config().loss_options().rotation;
-  impl_->run = [net = t.pose_net()](const torch::Tensor& tgt, const torch::Tensor& src, bool masks) mutable {
+  TrainedNetworks t = load_trained(path, device);
+  impl_->height = t.config.data.height;
+  impl_->width = t.config.data.width;
+  impl_->seq_length = t.config.data.seq_length;
+  impl_->has_masks = t.config.model.explainability;
+  impl_->rotation = t.rotation;
+  impl_->run = [net = t.pose](const torch::Tensor& tgt, const torch::Tensor& src, bool masks) mutable {
     auto out = net->forward(tgt, src);
     torch::Tensor mask;
     if (masks && !out.exp_logits.empty()) mask = models::explainability_mask(out.exp_logits[0]);

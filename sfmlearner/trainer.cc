@@ -23,6 +23,7 @@
 
 #include <unistd.h>
 
+#include "sfmlearner/checkpoint.h"
 #include "sfmlearner/error.h"
 #include "sfmlearner/fault.h"
 #include "sfmlearner/heldout.h"
@@ -103,11 +104,13 @@ StepResult Trainer::compute_losses(const Batch& batch) {
 }
 
 void Trainer::check_finite(const losses::LossTerms& t) const {
-  const auto all = torch::stack({t.photometric, t.explainability, t.smoothness, t.total});
+  const auto scalars = t.scalars();
+  const auto all = torch::stack(std::vector<torch::Tensor>(scalars.begin(), scalars.end()));
   if (torch::isfinite(all).all().item<bool>()) return;
-  const char* names[] = {"photometric", "explainability", "smoothness", "total"};
+  const auto& names = losses::LossTerms::kNames;
   const auto cpu = all.detach().to(torch::kCPU);
-  for (int i = 0; i < 4; ++i) {
+  // The parts before the total: the term that went first is the one named.
+  for (const int i : {1, 2, 3, 0}) {
     const double v = cpu[i].item<double>();
     if (!std::isfinite(v)) {
       throw Error("step " + std::to_string(step_ + 1) + ": loss term '" + names[i] + "' is " +
@@ -164,11 +167,8 @@ std::map<std::string, double> Trainer::evaluate(const std::vector<Batch>& batche
   pose_net_->eval();
   std::map<std::string, double> sums;
   for (const auto& b : batches) {
-    const auto t = compute_losses(b.to(device_)).terms;
-    sums["total"] += t.total.item<double>();
-    sums["photometric"] += t.photometric.item<double>();
-    sums["explainability"] += t.explainability.item<double>();
-    sums["smoothness"] += t.smoothness.item<double>();
+    const auto t = compute_losses(b.to(device_)).terms.scalars();
+    for (size_t i = 0; i < t.size(); ++i) sums[losses::LossTerms::kNames[i]] += t[i].item<double>();
   }
   for (auto& kv : sums) kv.second /= std::max<size_t>(1, batches.size());
   return sums;
@@ -183,114 +183,17 @@ double Trainer::lr() const {
 }
 
 void Trainer::save_checkpoint(const std::string& path) const {
-  torch::serialize::OutputArchive root, disp, pose, optim;
-  disp_net_->save(disp);
-  pose_net_->save(pose);
-  optimizer_->save(optim);
-  root.write("disp_net", disp);
-  root.write("pose_net", pose);
-  root.write("optimizer", optim);
-  root.write("step", torch::tensor(step_));
-  root.write("config", c10::IValue(to_yaml(config_)));
-  root.write("rng_cpu", at::detail::getDefaultCPUGenerator().get_state());
-  root.write("format", c10::IValue(std::string("sfmlearner-checkpoint-1")));
-  const fs::path target(path);
-  std::error_code ec;
-  if (target.has_parent_path()) fs::create_directories(target.parent_path(), ec);
-  // Through our own FILE*: LibTorch's file writer throws from its destructor
-  // when a write fails (a full disk), which aborts the process. Here a short
-  // write is remembered, LibTorch is told all went well, and the error is
-  // reported once the archive is done, with the temporary file removed.
-  const std::string tmp = temporary_name(path);
-  FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) fail(path, std::string("cannot write checkpoint (read-only folder?): ") + std::strerror(errno));
-  int err = 0;
-  try {
-    root.save_to([&](const void* data, size_t n) -> size_t {
-      if (err == 0 && std::fwrite(data, 1, n, f) != n) err = errno != 0 ? errno : EIO;
-      return n;
-    });
-  } catch (const c10::Error& e) {
-    std::fclose(f);
-    fs::remove(tmp, ec);
-    fail(path, "cannot serialise checkpoint: " + std::string(e.what_without_backtrace()).substr(0, 200));
-  }
-  if (err == 0 && std::fflush(f) != 0) err = errno;
-  if (err == 0 && ::fsync(::fileno(f)) != 0) err = errno;  // on disk before it replaces the older one
-  if (std::fclose(f) != 0 && err == 0) err = errno;
-  if (err != 0) {
-    fs::remove(tmp, ec);
-    fail(path, std::string("cannot write checkpoint (disk full?): ") + std::strerror(err));
-  }
-  kill_point("checkpoint-write", [&] { fs::resize_file(tmp, fs::file_size(tmp, ec) / 2, ec); });
-  kill_point("checkpoint-rename");
-  fs::rename(tmp, target, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    fail(path, "cannot move checkpoint into place: " + ec.message());
-  }
-}
-
-namespace {
-
-torch::serialize::InputArchive open_checkpoint(const std::string& path) {
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) fail(path, "checkpoint not found (or not a file)");
-  torch::serialize::InputArchive root;
-  try {
-    root.load_from(path);
-  } catch (const c10::Error& e) {
-    fail(path, "not a readable sfmlearner checkpoint (truncated or corrupt?)");
-  }
-  c10::IValue format;
-  if (!root.try_read("format", format) || !format.isString()) {
-    fail(path, "not an sfmlearner checkpoint (no 'format' entry)");
-  }
-  return root;
-}
-
-}  // namespace
-
-Config checkpoint_config(const std::string& path) {
-  auto root = open_checkpoint(path);
-  c10::IValue cfg;
-  root.read("config", cfg);
-  return parse_config(cfg.toStringRef(), path + " (embedded config)");
-}
-
-int64_t checkpoint_step(const std::string& path) {
-  auto root = open_checkpoint(path);
-  torch::Tensor step;
-  root.read("step", step);
-  return step.item<int64_t>();
+  save_checkpoint_file(path, disp_net_, pose_net_, CheckpointState{optimizer_.get(), step_, &config_});
 }
 
 void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
   auto root = open_checkpoint(path);
-  const std::string mismatch =
-      "the networks in this checkpoint do not match the config (model.width, model.pose_width, data.seq_length, "
-      "model.batch_norm, model.pose_batch_norm, model.explainability)";
-  // InputArchive replaces a tensor of another shape silently: check shapes.
-  std::vector<std::vector<int64_t>> shapes;
-  for (const auto& p : parameters()) shapes.push_back(p.sizes().vec());
-  torch::serialize::InputArchive disp, pose;
-  try {
-    root.read("disp_net", disp);
-    root.read("pose_net", pose);
-    disp_net_->load(disp);
-    pose_net_->load(pose);
-  } catch (const c10::Error& e) {
-    fail(path, mismatch + ": " + std::string(e.what_without_backtrace()).substr(0, 160));
-  }
-  const auto loaded = parameters();
-  for (size_t i = 0; i < loaded.size(); ++i) {
-    if (loaded[i].sizes().vec() != shapes[i]) fail(path, mismatch);
-  }
+  read_network_weights(root, path, disp_net_, pose_net_);
   disp_net_->to(device_);
   pose_net_->to(device_);
   if (weights_only) return;
   torch::serialize::InputArchive optim;
-  root.read("optimizer", optim);
+  if (!root.try_read("optimizer", optim)) fail(path, "holds no optimiser state: it can start a run, not resume one");
   optimizer_->load(optim);
   torch::Tensor step, rng;
   root.read("step", step);
@@ -324,6 +227,13 @@ std::string latest_checkpoint(const std::string& dir) {
 }
 
 namespace {
+
+// "total,photometric,explainability,smoothness": the loss terms' CSV columns.
+std::string term_columns() {
+  std::string s;
+  for (const char* name : losses::LossTerms::kNames) s += (s.empty() ? "" : ",") + std::string(name);
+  return s;
+}
 
 std::string format_duration(double s) {
   if (!std::isfinite(s) || s < 0) return "--";
@@ -389,7 +299,7 @@ class LogHook : public Hook {
     jsonl_.open(jsonl_path_, std::ios::app);
     if (!csv_ || !jsonl_) fail(csv_path_.string(), "cannot open log for writing (read-only folder?)");
     if (fresh) {
-      csv_ << "step,total,photometric,explainability,smoothness,lr,steps_per_s,disp_mean,disp_saturated,trans_mean,"
+      csv_ << "step," << term_columns() << ",lr,steps_per_s,disp_mean,disp_saturated,trans_mean,"
               "heldout_abs_rel,heldout_a1,heldout_ate\n";
     }
     events_ = std::make_unique<EventWriter>(dir.string());
@@ -404,9 +314,12 @@ class LogHook : public Hook {
     // So is the predicted translation's mean length: until it grows, the
     // photometric term cannot tell near from far.
     const auto trans = r.pose.narrow(2, 0, 3).norm(2, 2).mean().to(disp.dtype());
-    window_.push_back(torch::stack({r.terms.total.detach(), r.terms.photometric.detach(),
-                                    r.terms.explainability.detach(), r.terms.smoothness.detach(), disp.mean(),
-                                    disp.gt(models::kMinDisp + 0.99 * models::kDispScale).to(disp.dtype()).mean(), trans}));
+    std::vector<torch::Tensor> row;
+    for (const auto& term : r.terms.scalars()) row.push_back(term.detach());
+    row.push_back(disp.mean());
+    row.push_back(disp.gt(models::kMinDisp + 0.99 * models::kDispScale).to(disp.dtype()).mean());
+    row.push_back(trans);
+    window_.push_back(torch::stack(row));
     const bool last = r.step == c.steps;
     // The first step gets its own row: the curves start at the untrained networks.
     if (r.step % c.log_every == 0 || last || r.step == 1) flush_window(t, r);
@@ -428,9 +341,12 @@ class LogHook : public Hook {
     const double dt = std::chrono::duration<double>(now - last_).count();
     last_ = now;
     rate_ = dt > 0 ? n / dt : 0;
-    const double total = mean[0].item<double>(), photo = mean[1].item<double>(), expl = mean[2].item<double>(),
-                 smooth = mean[3].item<double>(), disp_mean = mean[4].item<double>(), disp_sat = mean[5].item<double>(),
-                 trans = mean[6].item<double>();
+    constexpr size_t kTerms = losses::LossTerms::kNames.size();
+    std::array<double, kTerms> terms{};
+    for (size_t i = 0; i < kTerms; ++i) terms[i] = mean[static_cast<int64_t>(i)].item<double>();
+    const double total = terms[0], photo = terms[1];
+    const double disp_mean = mean[kTerms].item<double>(), disp_sat = mean[kTerms + 1].item<double>(),
+                 trans = mean[kTerms + 2].item<double>();
     const HeldOutPoint* h = heldout_ && heldout_->latest().step == r.step ? &heldout_->latest() : nullptr;
     if (!have_first_) {
       summary_.first_photometric = photo;
@@ -452,24 +368,27 @@ class LogHook : public Hook {
       std::string ho_json;
       if (hd) ho_json += ", \"heldout_abs_rel\": " + num(hd, h->depth.abs_rel) + ", \"heldout_a1\": " + num(hd, h->depth.a1);
       if (hp) ho_json += ", \"heldout_ate\": " + num(hp, h->ate.mean);
+      std::string csv_terms, json_terms;
       char row[600];
-      std::snprintf(row, sizeof(row), "%lld,%.7g,%.7g,%.7g,%.7g,%.6g,%.4g,%.5g,%.4g,%.5g,%s\n",
-                    static_cast<long long>(r.step), total, photo, expl, smooth, r.lr, rate_, disp_mean, disp_sat, trans,
-                    ho_csv.c_str());
+      for (size_t i = 0; i < kTerms; ++i) {
+        std::snprintf(row, sizeof(row), "%.7g", terms[i]);
+        csv_terms += std::string(",") + row;
+        json_terms += std::string(", \"") + losses::LossTerms::kNames[i] + "\": " + row;
+      }
+      std::snprintf(row, sizeof(row), "%lld%s,%.6g,%.4g,%.5g,%.4g,%.5g,%s\n", static_cast<long long>(r.step),
+                    csv_terms.c_str(), r.lr, rate_, disp_mean, disp_sat, trans, ho_csv.c_str());
       csv_ << row << std::flush;
       std::snprintf(row, sizeof(row),
-                    "{\"step\": %lld, \"total\": %.7g, \"photometric\": %.7g, \"explainability\": %.7g, "
-                    "\"smoothness\": %.7g, \"lr\": %.6g, \"steps_per_s\": %.4g, \"disp_mean\": %.5g, "
+                    "{\"step\": %lld%s, \"lr\": %.6g, \"steps_per_s\": %.4g, \"disp_mean\": %.5g, "
                     "\"disp_saturated\": %.4g, \"trans_mean\": %.5g%s}\n",
-                    static_cast<long long>(r.step), total, photo, expl, smooth, r.lr, rate_, disp_mean, disp_sat, trans,
+                    static_cast<long long>(r.step), json_terms.c_str(), r.lr, rate_, disp_mean, disp_sat, trans,
                     ho_json.c_str());
       jsonl_ << row << std::flush;
       if (h) log_held_out(*h);
       events_->add_scalar("pose/translation_mean", static_cast<float>(trans), r.step);
-      events_->add_scalar("loss/total", static_cast<float>(total), r.step);
-      events_->add_scalar("loss/photometric", static_cast<float>(photo), r.step);
-      events_->add_scalar("loss/explainability", static_cast<float>(expl), r.step);
-      events_->add_scalar("loss/smoothness", static_cast<float>(smooth), r.step);
+      for (size_t i = 0; i < kTerms; ++i) {
+        events_->add_scalar(std::string("loss/") + losses::LossTerms::kNames[i], static_cast<float>(terms[i]), r.step);
+      }
       events_->add_scalar("lr", static_cast<float>(r.lr), r.step);
       events_->add_scalar("disparity/mean", static_cast<float>(disp_mean), r.step);
       events_->add_scalar("disparity/saturated_fraction", static_cast<float>(disp_sat), r.step);
@@ -477,9 +396,12 @@ class LogHook : public Hook {
     }
     if (progress_ && !tty_) {
       const double eta = rate_ > 0 ? (t.config().train.steps - r.step) / rate_ : NAN;
-      spdlog::info("step {}/{}  loss {:.4f} (photometric {:.4f}, explainability {:.4f}, smoothness {:.4f})  "
-                   "disparity mean {:.2f}  {:.2f} steps/s  ETA {}",
-                   r.step, t.config().train.steps, total, photo, expl, smooth, disp_mean, rate_, format_duration(eta));
+      std::string parts;
+      for (size_t i = 1; i < kTerms; ++i) {
+        parts += fmt::format("{}{} {:.4f}", i > 1 ? ", " : "", losses::LossTerms::kNames[i], terms[i]);
+      }
+      spdlog::info("step {}/{}  loss {:.4f} ({})  disparity mean {:.2f}  {:.2f} steps/s  ETA {}", r.step,
+                   t.config().train.steps, total, parts, disp_mean, rate_, format_duration(eta));
     }
   }
 
@@ -575,11 +497,10 @@ class ValidationHook : public Hook {
     // Empty: a run killed before its first row reached the disk.
     const bool fresh = !fs::exists(path_) || fs::file_size(path_) == 0;
     std::ofstream out(path_, std::ios::app);
-    if (fresh) out << "step,total,photometric,explainability,smoothness\n";
-    char row[200];
-    std::snprintf(row, sizeof(row), "%lld,%.7g,%.7g,%.7g,%.7g\n", static_cast<long long>(r.step), m.at("total"),
-                  m.at("photometric"), m.at("explainability"), m.at("smoothness"));
-    out << row;
+    if (fresh) out << "step," << term_columns() << "\n";
+    std::string row = std::to_string(r.step);
+    for (const char* name : losses::LossTerms::kNames) row += fmt::format(",{:.7g}", m.at(name));
+    out << row << "\n";
     if (m.at("total") < best_) {
       best_ = m.at("total");
       t.save_checkpoint((fs::path(c.out_dir) / "best.pt").string());
@@ -620,7 +541,7 @@ class CheckpointHook : public Hook {
 
 }  // namespace
 
-TrainSummary run_training(const Config& config, const TrainRunOptions& options, std::function<void(Trainer&)> setup) {
+TrainSummary run_training(const Config& config, const TrainRunOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
   if (config.train.threads > 0) torch::set_num_threads(static_cast<int>(config.train.threads));
   const torch::Device device = resolve_device(config.train.device);
@@ -651,7 +572,6 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options, 
     trainer.load_checkpoint(ckpt);
     spdlog::info("resumed from {} at step {}", ckpt, trainer.step());
   }
-  if (setup) setup(trainer);
 
   // A data-parallel job: rank 0's weights everywhere, gradients averaged every
   // step; each rank reads its shard of every epoch (the loader), so ranks x

@@ -14,6 +14,7 @@
 #include "losses/loss.h"
 #include "models/dispnet.h"
 #include "models/posexpnet.h"
+#include "sfmlearner/checkpoint.h"
 #include "sfmlearner/config.h"
 #include "sfmlearner/distributed.h"
 #include "sfmlearner/dataset.h"
@@ -80,11 +81,6 @@ class Trainer {
   int64_t step_ = 0;
 };
 
-// Reads the config stored in a checkpoint (for export, evaluation and inference).
-Config checkpoint_config(const std::string& path);
-// The training step a checkpoint was written at.
-int64_t checkpoint_step(const std::string& path);
-
 class Hook {
  public:
   virtual ~Hook() = default;
@@ -120,8 +116,7 @@ struct TrainSummary {
 };
 
 // The whole `sfmlearner train` run: datasets, loader, hooks, resume.
-TrainSummary run_training(const Config& config, const TrainRunOptions& options,
-                          std::function<void(Trainer&)> setup = {});
+TrainSummary run_training(const Config& config, const TrainRunOptions& options);
 
 // Keeps a log's header and the rows whose first column (the step) is <= step
 // (CSV rows or JSON lines), so a resumed run does not log a step twice.

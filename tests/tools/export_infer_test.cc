@@ -252,5 +252,65 @@ TEST_F(ExportInfer, BadInputGetsAClearError) {
   EXPECT_NE(r.output.find("junk.png"), std::string::npos) << r.output;
 }
 
+// A fine-tuned run whose parent checkpoint has since moved, with the
+// quaternion rotation: export reads the checkpoint alone, the exported pose
+// model says how its rotation is decoded, and the exported model and the
+// checkpoint give the same trajectory. Loading leaves the caller's RNG alone.
+TEST(ExportFineTuned, QuaternionModelWhoseParentMovedExportsAndDecodesAsTrained) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 64, 192);
+  const auto config = [&](const std::string& name, const std::string& init) {
+    const auto path = dir / (name + ".yaml");
+    std::ofstream(path) << "data: {root: " << (dir / "data").string()
+                        << ", seq_length: 3, height: 64, width: 192, num_workers: 0}\n"
+                           "model: {width: 0.25, rotation: quaternion}\n"
+                           "optim: {batch_size: 2, lr: 0.001}\n"
+                           "train: {steps: 2, device: cpu, log_every: 1, val_every: 0, checkpoint_every: 2, "
+                           "image_every: 0"
+                        << (init.empty() ? "" : ", init_checkpoint: " + init) << "}\n";
+    return path.string();
+  };
+  const auto parent = run_cli("--threads 2 train --config " + config("parent", "") + " --out " +
+                              (dir / "parent").string() + " --no-progress");
+  ASSERT_EQ(parent.exit_code, 0) << parent.output;
+  fs::create_directories(dir / "moved");
+  fs::rename(dir / "parent" / "ckpt_00000002.pt", dir / "moved" / "parent.pt");
+  const auto child = run_cli("--threads 2 train --config " + config("child", (dir / "moved" / "parent.pt").string()) +
+                             " --out " + (dir / "child").string() + " --no-progress");
+  ASSERT_EQ(child.exit_code, 0) << child.output;
+  fs::remove_all(dir / "moved");  // the run it started from is gone
+
+  const std::string ckpt = (dir / "child" / "ckpt_00000002.pt").string();
+  const auto e = run_cli("export --checkpoint " + ckpt + " --out " + (dir / "export").string());
+  ASSERT_EQ(e.exit_code, 0) << e.output;
+  const auto inspect = run_cli("export --inspect " + (dir / "export" / "pose.pt").string());
+  ASSERT_EQ(inspect.exit_code, 0) << inspect.output;
+  EXPECT_NE(inspect.output.find("rotation      quaternion"), std::string::npos) << inspect.output;
+  EXPECT_NE(inspect.output.find("(tx, ty, tz, qx, qy, qz)"), std::string::npos) << inspect.output;
+
+  torch::manual_seed(5);
+  const double expected_draw = torch::rand({1}).item<double>();
+  torch::manual_seed(5);
+  PoseEstimator from_checkpoint(ckpt);
+  EXPECT_EQ(torch::rand({1}).item<double>(), expected_draw) << "loading a checkpoint moved the global RNG";
+  PoseEstimator from_export((dir / "export" / "pose.pt").string());
+
+  cv::Mat a(64, 192, CV_8UC3), b(64, 192, CV_8UC3), c(64, 192, CV_8UC3);
+  cv::randu(a, 0, 255);
+  cv::randu(b, 0, 255);
+  cv::randu(c, 0, 255);
+  const auto ours = from_checkpoint.predict({a, b, c});
+  const auto theirs = from_export.predict({a, b, c});
+  ASSERT_EQ(ours.size(), 3u);
+  // The raw vector decoded as Euler angles: what the export used to give.
+  auto module = torch::jit::load((dir / "export" / "pose.pt").string());
+  const auto raw = module.forward({preprocess(b, 64, 192), torch::cat({preprocess(a, 64, 192), preprocess(c, 64, 192)}, 1)})
+                       .toTensor()[0][0].contiguous();
+  const Eigen::Matrix4d euler = pose_vector_to_matrix(raw.data_ptr<float>(), geometry::RotationMode::Euler);
+  EXPECT_LT((ours[0] - theirs[0]).cwiseAbs().maxCoeff(), 1e-5);
+  EXPECT_LT((ours[2] - theirs[2]).cwiseAbs().maxCoeff(), 1e-5);
+  EXPECT_GT((euler - ours[0]).cwiseAbs().maxCoeff(), 1e-5) << "the test cannot tell the two decodings apart";
+}
+
 }  // namespace
 }  // namespace sfm
