@@ -182,14 +182,8 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
 namespace {
 
 std::vector<std::string> sequence_images(const fs::path& dir) {
-  std::vector<std::string> out;
   if (!fs::is_directory(dir)) fail(dir.string(), "image folder not found");
-  for (const auto& e : fs::directory_iterator(dir)) {
-    const auto ext = e.path().extension().string();
-    if (ext == ".png" || ext == ".jpg") out.push_back(e.path().string());
-  }
-  std::sort(out.begin(), out.end());
-  return out;
+  return list_images(dir);
 }
 
 }  // namespace

@@ -7,7 +7,9 @@
 #include <opencv2/core.hpp>
 #include <opencv2/videoio.hpp>
 
+#include <filesystem>
 #include <string>
+#include <vector>
 
 namespace sfm {
 
@@ -26,5 +28,12 @@ cv::Mat read_color_image(const std::string& path, cv::Size expected, const std::
 // GStreamer). cv::VideoCapture's default tries every backend, camera ones
 // too: for a file it cannot read, its gphoto2 backend probes USB cameras.
 bool open_video_file(cv::VideoCapture& capture, const std::string& path);
+
+// The image files every tool reads: .png, .jpg, .jpeg, .bmp, .ppm, .tif and
+// .tiff, in any case (a camera's IMG_0001.JPG is one).
+bool is_image_file(const std::filesystem::path& path);
+
+// The image files directly in `dir` (not its subfolders), sorted by name.
+std::vector<std::string> list_images(const std::filesystem::path& dir);
 
 }  // namespace sfm

@@ -27,12 +27,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-bool is_image_file(const fs::path& p) {
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return std::tolower(c); });
-  return e == ".png" || e == ".jpg" || e == ".jpeg" || e == ".bmp" || e == ".ppm" || e == ".tif" || e == ".tiff";
-}
-
 bool is_camera_index(const std::string& s) {
   return !s.empty() && s.size() <= 3 && std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isdigit(c); });
 }
@@ -110,10 +104,8 @@ FrameSource::FrameSource(const std::string& input) : input_(input) {
     if (files_.empty()) fail(input, "the pattern matches no image files");
     std::sort(files_.begin(), files_.end());
   } else if (fs::is_directory(input)) {
-    for (const auto& e : fs::directory_iterator(input))
-      if (e.is_regular_file() && is_image_file(e.path())) files_.push_back(e.path().string());
+    files_ = list_images(input);
     if (files_.empty()) fail(input, "the folder holds no image files (.png, .jpg, ...)");
-    std::sort(files_.begin(), files_.end());
   } else if (fs::is_regular_file(input) && is_image_file(input)) {
     files_.push_back(input);
   } else if (fs::is_regular_file(input)) {

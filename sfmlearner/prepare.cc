@@ -56,16 +56,6 @@ uint64_t fnv1a(const std::string& s) {
   return h;
 }
 
-std::vector<std::string> sorted_images(const fs::path& dir) {
-  std::vector<std::string> out;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    const auto ext = e.path().extension().string();
-    if (e.is_regular_file() && (ext == ".png" || ext == ".jpg")) out.push_back(e.path().string());
-  }
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
 std::set<std::string> read_lines(const std::string& path) {
   std::set<std::string> out;
   std::istringstream in(read_text_file(path));
@@ -129,7 +119,7 @@ std::vector<Sequence> kitti_raw_sequences(const PrepareOptions& o, PrepareSummar
         }
         Sequence s;
         s.name = drive_name + "_" + std::string(cam_dir).substr(6);
-        const auto all = sorted_images(data);
+        const auto all = list_images(data);
         if (frame_count >= 0 && static_cast<int64_t>(all.size()) != frame_count) {
           fail(data.string(), std::to_string(all.size()) + " frames, but " + counted_cam + " has " +
                                   std::to_string(frame_count) + " (cameras must have the same frames)");
@@ -200,7 +190,7 @@ std::vector<Sequence> kitti_odom_sequences(const PrepareOptions& o, PrepareSumma
     if (!fs::is_directory(images)) fail(images.string(), "image_2 folder not found");
     Sequence s;
     s.name = seq;
-    s.frames = sorted_images(images);
+    s.frames = list_images(images);
     for (const auto& f : s.frames) s.ids.push_back(fs::path(f).stem().string());
     ++summary.drives;
     summary.frames += static_cast<int64_t>(s.frames.size());
@@ -302,7 +292,7 @@ std::vector<Sequence> cityscapes_sequences(const PrepareOptions& o, PrepareSumma
     std::sort(cities.begin(), cities.end());
     for (const auto& city : cities) {
       std::map<std::string, std::vector<std::string>> by_seq;  // city_seq -> frame paths
-      for (const auto& f : sorted_images(city)) {
+      for (const auto& f : list_images(city)) {
         const std::string name = fs::path(f).filename().string();
         // <city>_<seq>_<frame>_leftImg8bit.png
         const auto a = name.find('_'), b = name.find('_', a + 1), c = name.find('_', b + 1);
@@ -410,8 +400,8 @@ PrepareSummary prepare_video(const PrepareOptions& o) {
   std::vector<std::string> files;
   cv::VideoCapture cap;
   if (folder) {
-    files = sorted_images(input);
-    if (files.empty()) fail(input.string(), "no .png or .jpg images in this folder");
+    files = list_images(input);
+    if (files.empty()) fail(input.string(), "no images (.png, .jpg, .jpeg, .bmp, .ppm, .tif, .tiff) in this folder");
   } else {
     if (!fs::is_regular_file(input)) fail(input.string(), "video file or image folder not found");
     if (!open_video_file(cap, input.string())) {

@@ -9,6 +9,7 @@
 
 #include "sfmlearner/dataset.h"
 #include "sfmlearner/error.h"
+#include "sfmlearner/image_io.h"
 #include "sfmlearner/kitti.h"
 #include "sfmlearner/text_io.h"
 #include "tests/kitti_layout.h"
@@ -320,6 +321,23 @@ TEST(PrepareVideo, ImageFolderWithExplicitIntrinsics) {
   const auto K = read_cam_file((dir / "out/frames/000002_cam.txt").string());
   EXPECT_NEAR(K[1][1].item<double>(), 150.0 * 32 / 100, 1e-4);  // fy defaults to fx
   EXPECT_NEAR(K[0][2].item<double>(), 99.0 * 64 / 200, 1e-4);
+}
+
+// A camera's folder: upper-case .JPG and .JPEG names, as `infer` reads them.
+TEST(PrepareVideo, ImageFolderOfUpperCaseJpegNames) {
+  TempDir dir;
+  fs::create_directories(dir / "DCIM");
+  const auto frames = sliding_frames(4, 0, 200, 100);
+  for (int i = 0; i < 4; ++i) {
+    cv::imwrite((dir / ("DCIM/IMG_000" + std::to_string(i) + (i % 2 ? ".JPEG" : ".JPG"))).string(), frames[i]);
+  }
+  std::ofstream(dir / "DCIM" / "notes.txt") << "not an image";
+  const auto r = sfm::testing::run_cli("prepare --dataset video --input " + (dir / "DCIM").string() + " --output " +
+                                       (dir / "out").string() + " --hfov 60 --height 32 --width 64 --val-fraction 0");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("snippets: 2 written"), std::string::npos) << r.output;  // 4 frames, 3-frame snippets
+  EXPECT_EQ(list_images(dir / "DCIM").size(), 4u);
+  EXPECT_EQ(fs::path(list_images(dir / "DCIM").front()).filename(), "IMG_0000.JPG");
 }
 
 }  // namespace
