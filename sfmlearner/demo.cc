@@ -18,6 +18,7 @@
 #include "sfmlearner/kitti.h"
 #include "sfmlearner/predictor.h"
 #include "sfmlearner/prepare.h"
+#include "sfmlearner/published.h"
 #include "sfmlearner/synth.h"
 #include "sfmlearner/text_io.h"
 #include "sfmlearner/trainer.h"
@@ -351,17 +352,29 @@ DemoResult run_demo(const DemoOptions& o) {
                       std::to_string(depth.images) + " images)\n" + eval::metrics_header_markdown();
   table += eval::metrics_row_markdown("ours (synthetic, measured)", depth.mean);
   table += eval::metrics_row_markdown("train set mean (synthetic, measured)", depth.baseline);
-  table += "| SfMLearner paper, KITTI (published) | 0.208 | 1.768 | 6.856 | 0.283 | 0.678 | 0.885 | 0.957 |\n";
-  table += "| train set mean, KITTI (published) | 0.403 | 5.530 | 8.709 | 0.403 | 0.593 | 0.776 | 0.878 |\n";
+  const auto published_row = [](const std::string& name, const published::DepthRow& v) {
+    std::string row = "| " + name + " |";
+    for (const double x : v) {
+      char c[16];
+      std::snprintf(c, sizeof(c), " %.3f |", x);
+      row += c;
+    }
+    return row + "\n";
+  };
+  table += published_row("SfMLearner paper, KITTI (published)", published::kSfmLearnerKitti);
+  table += published_row("train set mean, KITTI (published)", published::kTrainSetMeanKitti);
+  const double paper_abs_rel = published::kSfmLearnerKitti[0], mean_abs_rel = published::kTrainSetMeanKitti[0];
+  const double paper_ate = published::kSfmLearnerPose[0], mean_ate = published::kMeanOdometry[0];
   if (pose_model) {
     std::snprintf(b, sizeof(b),
                   "\nPose, synthetic odometry sequence (5-frame snippets, ATE after scale alignment, %lld snippets)\n"
                   "| method | ATE |\n|---|---|\n| ours (synthetic, measured) | %.4f +- %.4f |\n"
                   "| mean odometry (synthetic, measured) | %.4f +- %.4f |\n"
-                  "| SfMLearner paper, KITTI seq 09 (published) | 0.021 +- 0.017 |\n"
-                  "| mean odometry, KITTI seq 09 (published) | 0.032 +- 0.026 |\n",
+                  "| SfMLearner paper, KITTI seq 09 (published) | %.3f +- %.3f |\n"
+                  "| mean odometry, KITTI seq 09 (published) | %.3f +- %.3f |\n",
                   static_cast<long long>(pose.ate.count), pose.ate.mean, pose.ate.std, pose.mean_odometry.mean,
-                  pose.mean_odometry.std);
+                  pose.mean_odometry.std, paper_ate, published::kSfmLearnerPose[1], mean_ate,
+                  published::kMeanOdometry[1]);
     table += b;
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -370,21 +383,22 @@ DemoResult run_demo(const DemoOptions& o) {
   // How hard the world's baselines are next to KITTI's, and how far the
   // recipe gets relative to them (the paper: 0.45 x for depth, 0.66 x for pose).
   std::snprintf(b, sizeof(b),
-                "\nRatios to the baselines: depth abs_rel %.2f x mean depth (paper on KITTI: 0.208 / 0.403 = 0.52 x; "
+                "\nRatios to the baselines: depth abs_rel %.2f x mean depth (paper on KITTI: %.3f / %.3f = %.2f x; "
                 "the floor 0.6 x)",
-                depth.mean.abs_rel / std::max(depth.baseline.abs_rel, 1e-9));
+                depth.mean.abs_rel / std::max(depth.baseline.abs_rel, 1e-9), paper_abs_rel, mean_abs_rel,
+                paper_abs_rel / mean_abs_rel);
   table += b;
   if (pose_model) {
-    std::snprintf(b, sizeof(b), ", pose ATE %.2f x mean odometry (paper on KITTI 09: 0.021 / 0.032 = 0.66 x; the floor 0.7 x)",
-                  pose.ate.mean / std::max(pose.mean_odometry.mean, 1e-9));
+    std::snprintf(b, sizeof(b), ", pose ATE %.2f x mean odometry (paper on KITTI 09: %.3f / %.3f = %.2f x; the floor 0.7 x)",
+                  pose.ate.mean / std::max(pose.mean_odometry.mean, 1e-9), paper_ate, mean_ate, paper_ate / mean_ate);
     table += b;
   }
   std::snprintf(b, sizeof(b),
-                "\nThe world's baselines next to KITTI's: mean depth abs_rel %.3f (KITTI Eigen 0.403)%s",
-                depth.baseline.abs_rel, pose_model ? "" : "\n");
+                "\nThe world's baselines next to KITTI's: mean depth abs_rel %.3f (KITTI Eigen %.3f)%s",
+                depth.baseline.abs_rel, mean_abs_rel, pose_model ? "" : "\n");
   table += b;
   if (pose_model) {
-    std::snprintf(b, sizeof(b), ", mean odometry ATE %.4f (KITTI 09 0.032)\n", pose.mean_odometry.mean);
+    std::snprintf(b, sizeof(b), ", mean odometry ATE %.4f (KITTI 09 %.3f)\n", pose.mean_odometry.mean, mean_ate);
     table += b;
   }
   // Is the world as learnable as a street? The same recipe's ratio at 500
@@ -468,7 +482,10 @@ DemoResult run_demo(const DemoOptions& o) {
   }
   j["seconds"] = seconds;
   j["models"] = {{"depth", exported.depth_model}, {"pose", exported.pose_model}};
-  j["published_kitti"] = {{"paper_abs_rel", 0.208}, {"paper_a1", 0.678}, {"paper_ate_09", 0.021}, {"paper_ate_10", 0.020}};
+  j["published_kitti"] = {{"paper_abs_rel", published::kSfmLearnerKitti[0]},
+                          {"paper_a1", published::kSfmLearnerKitti[4]},
+                          {"paper_ate_09", published::kSfmLearnerPose[0]},
+                          {"paper_ate_10", published::kSfmLearnerPose[2]}};
   DemoResult r;
   r.seconds = seconds;
   r.table = table;

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sfmlearner/error.h"
+#include "sfmlearner/published.h"
 #include "sfmlearner/text_io.h"
 
 namespace sfm {
@@ -21,14 +22,15 @@ struct Row {
 
 // Table 1 of the paper (Eigen split), cap 80 m then cap 50 m.
 const std::vector<Row> kDepth80 = {
-    {"Train set mean", "K", {0.403, 5.530, 8.709, 0.403, 0.593, 0.776, 0.878}, true},
+    {"Train set mean", "K", {published::kTrainSetMeanKitti.begin(), published::kTrainSetMeanKitti.end()}, true},
     {"Eigen et al. Coarse (depth sup.)", "K", {0.214, 1.605, 6.563, 0.292, 0.673, 0.884, 0.957}, true},
     {"Eigen et al. Fine (depth sup.)", "K", {0.203, 1.548, 6.307, 0.282, 0.702, 0.890, 0.958}, true},
     {"Liu et al. (depth sup.)", "K", {0.202, 1.614, 6.523, 0.275, 0.678, 0.895, 0.965}, true},
     {"Godard et al. (pose sup.)", "K", {0.148, 1.344, 5.927, 0.247, 0.803, 0.922, 0.964}, true},
     {"Godard et al. (pose sup.)", "CS + K", {0.124, 1.076, 5.311, 0.219, 0.847, 0.942, 0.973}, true},
-    {"SfMLearner (w/o explainability)", "K", {0.221, 2.226, 7.527, 0.294, 0.676, 0.885, 0.954}, true},
-    {"SfMLearner", "K", {0.208, 1.768, 6.856, 0.283, 0.678, 0.885, 0.957}, true},
+    {"SfMLearner (w/o explainability)", "K",
+     {published::kSfmLearnerNoExpKitti.begin(), published::kSfmLearnerNoExpKitti.end()}, true},
+    {"SfMLearner", "K", {published::kSfmLearnerKitti.begin(), published::kSfmLearnerKitti.end()}, true},
     {"SfMLearner", "CS", {0.267, 2.686, 7.580, 0.334, 0.577, 0.840, 0.937}, true},
     {"SfMLearner", "CS + K", {0.198, 1.836, 6.565, 0.275, 0.718, 0.901, 0.960}, true},
 };
@@ -52,8 +54,8 @@ const std::vector<Row> kMake3d = {
 const std::vector<Row> kPose = {
     {"ORB-SLAM (full)", "", {0.014, 0.008, 0.012, 0.011}, true},
     {"ORB-SLAM (short)", "", {0.064, 0.141, 0.064, 0.130}, true},
-    {"Mean Odom.", "", {0.032, 0.026, 0.028, 0.023}, true},
-    {"SfMLearner", "", {0.021, 0.017, 0.020, 0.015}, true},
+    {"Mean Odom.", "", {published::kMeanOdometry.begin(), published::kMeanOdometry.end()}, true},
+    {"SfMLearner", "", {published::kSfmLearnerPose.begin(), published::kSfmLearnerPose.end()}, true},
 };
 
 const char* kDepthKeys[] = {"abs_rel", "sq_rel", "rmse", "rmse_log", "a1", "a2", "a3"};
