@@ -1,6 +1,6 @@
-// Data preparation: frames of KITTI raw, KITTI odometry (and later
-// Cityscapes and users' videos) into training snippets in the reference
-// code's format (see dataset.h), with train.txt / val.txt.
+// Data preparation: frames of KITTI raw, KITTI odometry, Cityscapes and
+// users' videos (a video file or a folder of images) into training snippets
+// in the reference code's format (see dataset.h), with train.txt / val.txt.
 #pragma once
 
 #include <cstdint>

@@ -20,7 +20,7 @@ void add_prepare_command(CLI::App& app) {
                   "folder holding leftImg8bit_sequence/ and camera/; video: a video file or a folder of images")
       ->required();
   cmd->add_option("--output", o->output_dir, "Output folder for snippets, train.txt and val.txt")->required();
-  cmd->add_option("--seq-length", o->seq_length, "Frames per snippet (3 or 5), target in the middle")
+  cmd->add_option("--seq-length", o->seq_length, "Frames per snippet (3, 5 or 7), target in the middle")
       ->capture_default_str()
       ->check(CLI::IsMember({3, 5, 7}));
   cmd->add_option("--height", o->height, "Frame height after resizing")->capture_default_str();

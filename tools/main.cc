@@ -1,4 +1,4 @@
-// sfmlearner: one executable, one subcommand per file in tools/.
+// sfmlearner: one executable; tools/cmd_<name>.cc holds a subcommand or a family of them (cmd_eval.cc: eval-depth, eval-pose, eval-make3d and report).
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
