@@ -1,5 +1,5 @@
 // sfmlearner bench: training step, inference, loader and memory figures.
-#include "sfmlearner/bench.h"
+#include "sfmlearner/train/bench.h"
 #include "tools/commands.h"
 
 namespace sfm::tools {

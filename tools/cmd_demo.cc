@@ -1,5 +1,5 @@
 // sfmlearner demo: the main job on built-in (synthetic) data.
-#include "sfmlearner/demo.h"
+#include "sfmlearner/demo/demo.h"
 #include "tools/commands.h"
 
 namespace sfm::tools {

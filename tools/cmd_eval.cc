@@ -1,8 +1,8 @@
 // sfmlearner eval-depth / eval-pose: the paper's Table 1 and Table 3 protocols.
-#include "sfmlearner/eval_tools.h"
-#include "sfmlearner/make3d.h"
-#include "sfmlearner/report.h"
-#include "sfmlearner/text_io.h"
+#include "sfmlearner/core/text_io.h"
+#include "sfmlearner/eval/eval_tools.h"
+#include "sfmlearner/eval/make3d.h"
+#include "sfmlearner/eval/report.h"
 #include "tools/commands.h"
 
 namespace sfm::tools {

@@ -1,8 +1,8 @@
 // sfmlearner export: TorchScript models (and plain weights) from a checkpoint.
 #include <cstdio>
 
-#include "sfmlearner/error.h"
-#include "sfmlearner/export.h"
+#include "sfmlearner/core/error.h"
+#include "sfmlearner/deploy/export.h"
 #include "tools/commands.h"
 
 namespace sfm::tools {

@@ -1,8 +1,8 @@
 // sfmlearner infer depth / infer pose: run a model on images, video or a camera.
 #include <cstdio>
 
-#include "sfmlearner/error.h"
-#include "sfmlearner/infer.h"
+#include "sfmlearner/core/error.h"
+#include "sfmlearner/deploy/infer.h"
 #include "tools/commands.h"
 
 namespace sfm::tools {

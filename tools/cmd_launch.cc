@@ -12,7 +12,7 @@
 #include <thread>
 #include <vector>
 
-#include "sfmlearner/error.h"
+#include "sfmlearner/core/error.h"
 #include "tools/commands.h"
 
 extern char** environ;

@@ -1,7 +1,7 @@
 // sfmlearner prepare: raw frames -> training snippets (wide JPEG + _cam.txt) and train/val lists.
 #include <spdlog/spdlog.h>
 
-#include "sfmlearner/prepare.h"
+#include "sfmlearner/data/prepare.h"
 #include "tools/commands.h"
 
 namespace sfm::tools {

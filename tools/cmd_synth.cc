@@ -1,5 +1,5 @@
 // sfmlearner synth: a synthetic driving world with exact ground truth in KITTI's own layouts.
-#include "sfmlearner/synth.h"
+#include "sfmlearner/synth/synth.h"
 #include "tools/commands.h"
 
 namespace sfm::tools {

@@ -1,9 +1,9 @@
 // sfmlearner train: trains DispNet and PoseExpNet from a YAML config.
 #include <spdlog/spdlog.h>
 
-#include "sfmlearner/config.h"
-#include "sfmlearner/trainer.h"
-#include "sfmlearner/error.h"
+#include "sfmlearner/core/config.h"
+#include "sfmlearner/core/error.h"
+#include "sfmlearner/train/trainer.h"
 #include "tools/commands.h"
 
 namespace sfm::tools {

@@ -11,7 +11,7 @@
 #include <cstdio>
 #include <exception>
 
-#include "sfmlearner/error.h"
+#include "sfmlearner/core/error.h"
 #include "tools/commands.h"
 
 namespace {

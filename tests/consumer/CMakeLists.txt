@@ -5,4 +5,5 @@ project(sfm_consumer LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 find_package(sfmlearner REQUIRED)
 add_executable(depth_of depth_of.cc)
-target_link_libraries(depth_of PRIVATE sfmlearner::sfmlearner)
+# The inference stage alone: predictors and export need no training code.
+target_link_libraries(depth_of PRIVATE sfmlearner::sfm_deploy)

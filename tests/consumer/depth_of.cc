@@ -1,5 +1,5 @@
 // The README's worked example: depth of one image with an exported model.
-#include <sfmlearner/predictor.h>
+#include <sfmlearner/deploy/predictor.h>
 
 #include <opencv2/imgcodecs.hpp>
 

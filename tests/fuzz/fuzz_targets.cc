@@ -6,13 +6,13 @@
 #include <fstream>
 #include <stdexcept>
 
-#include "sfmlearner/config.h"
-#include "sfmlearner/dataset.h"
-#include "sfmlearner/error.h"
-#include "sfmlearner/eval.h"
-#include "sfmlearner/kitti.h"
-#include "sfmlearner/npy.h"
-#include "sfmlearner/text_io.h"
+#include "sfmlearner/core/config.h"
+#include "sfmlearner/core/error.h"
+#include "sfmlearner/core/text_io.h"
+#include "sfmlearner/data/dataset.h"
+#include "sfmlearner/io/kitti.h"
+#include "sfmlearner/io/npy.h"
+#include "sfmlearner/metrics/metrics.h"
 
 namespace sfm::fuzz {
 

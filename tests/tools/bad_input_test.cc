@@ -20,7 +20,7 @@
 #include <iterator>
 #include <sstream>
 
-#include "sfmlearner/npy.h"
+#include "sfmlearner/io/npy.h"
 #include "tests/synthetic_snippets.h"
 #include "tests/test_util.h"
 

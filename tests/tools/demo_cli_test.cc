@@ -4,7 +4,7 @@
 
 #include <fstream>
 
-#include "sfmlearner/text_io.h"
+#include "sfmlearner/core/text_io.h"
 #include "tests/test_util.h"
 
 namespace sfm {

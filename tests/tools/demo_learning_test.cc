@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "sfmlearner/text_io.h"
+#include "sfmlearner/core/text_io.h"
 #include "tests/test_util.h"
 
 namespace sfm {

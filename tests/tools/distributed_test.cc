@@ -5,7 +5,8 @@
 #include <chrono>
 #include <fstream>
 
-#include "sfmlearner/trainer.h"
+#include "sfmlearner/core/checkpoint.h"
+#include "sfmlearner/train/trainer.h"
 #include "tests/synthetic_snippets.h"
 #include "tests/test_util.h"
 

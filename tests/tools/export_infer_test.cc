@@ -10,13 +10,14 @@
 #include <fstream>
 #include <sstream>
 
-#include "sfmlearner/error.h"
-#include "sfmlearner/export.h"
-#include "sfmlearner/kitti.h"
-#include "sfmlearner/npy.h"
-#include "sfmlearner/predictor.h"
-#include "sfmlearner/text_io.h"
-#include "sfmlearner/trainer.h"
+#include "sfmlearner/core/checkpoint.h"
+#include "sfmlearner/core/error.h"
+#include "sfmlearner/core/text_io.h"
+#include "sfmlearner/deploy/export.h"
+#include "sfmlearner/deploy/predictor.h"
+#include "sfmlearner/io/kitti.h"
+#include "sfmlearner/io/npy.h"
+#include "sfmlearner/train/trainer.h"
 #include "tests/synthetic_snippets.h"
 #include "tests/test_util.h"
 

@@ -6,7 +6,7 @@
 
 #include <fstream>
 
-#include "sfmlearner/predictor.h"
+#include "sfmlearner/deploy/predictor.h"
 #include "tests/synthetic_snippets.h"
 #include "tests/test_util.h"
 
@@ -23,7 +23,7 @@ TEST(Install, AConsumerProjectFindsLinksAndRuns) {
   const fs::path prefix = dir / "prefix";
   auto r = run_shell("cmake --install " + std::string(SFM_BINARY_DIR) + " --prefix " + prefix.string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
-  for (const char* f : {"lib/cmake/sfmlearner/sfmlearnerConfig.cmake", "include/sfmlearner/predictor.h",
+  for (const char* f : {"lib/cmake/sfmlearner/sfmlearnerConfig.cmake", "include/sfmlearner/deploy/predictor.h",
                         "include/models/dispnet.h", "bin/sfmlearner", "share/sfmlearner/configs/demo.yaml"}) {
     EXPECT_TRUE(fs::exists(prefix / f)) << f;
   }

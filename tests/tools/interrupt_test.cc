@@ -13,7 +13,8 @@
 #include <regex>
 #include <sstream>
 
-#include "sfmlearner/trainer.h"
+#include "sfmlearner/core/checkpoint.h"
+#include "sfmlearner/train/trainer.h"
 #include "tests/synthetic_snippets.h"
 #include "tests/test_util.h"
 

@@ -4,8 +4,9 @@
 #include <fstream>
 #include <sstream>
 
-#include "sfmlearner/text_io.h"
-#include "sfmlearner/trainer.h"
+#include "sfmlearner/core/checkpoint.h"
+#include "sfmlearner/core/text_io.h"
+#include "sfmlearner/train/trainer.h"
 #include "tests/synthetic_snippets.h"
 #include "tests/test_util.h"
 

@@ -1,0 +1,401 @@
+#include "sfmlearner/core/config.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <charconv>
+#include <functional>
+#include <map>
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include "sfmlearner/core/error.h"
+#include "sfmlearner/core/text_io.h"
+
+namespace sfm {
+
+namespace {
+
+// The one table of keys: both the reader and the writer walk it, so the saved
+// config always lists exactly the keys the reader accepts.
+template <class Visitor>
+void visit(Config& c, Visitor& v) {
+  v.section("data", [&] {
+    v.field("root", c.data.root);
+    v.field("seq_length", c.data.seq_length);
+    v.field("height", c.data.height);
+    v.field("width", c.data.width);
+    v.field("num_workers", c.data.num_workers);
+    v.field("prefetch", c.data.prefetch);
+    v.field("random_scale_crop", c.data.random_scale_crop);
+    v.field("flip", c.data.flip);
+    v.field("color_jitter", c.data.color_jitter);
+    v.field("time_reverse", c.data.time_reverse);
+    v.field("on_bad_sample", c.data.on_bad_sample);
+  });
+  v.section("model", [&] {
+    v.field("width", c.model.width);
+    v.field("pose_width", c.model.pose_width);
+    v.field("batch_norm", c.model.batch_norm);
+    v.field("pose_batch_norm", c.model.pose_batch_norm);
+    v.field("disp_init", c.model.disp_init);
+    v.field("align", c.model.align);
+    v.field("explainability", c.model.explainability);
+    v.field("rotation", c.model.rotation);
+  });
+  v.section("loss", [&] {
+    v.field("num_scales", c.loss.num_scales);
+    v.field("smooth_weight", c.loss.smooth_weight);
+    v.field("exp_weight", c.loss.exp_weight);
+    v.field("ssim_weight", c.loss.ssim_weight);
+    v.field("min_reprojection", c.loss.min_reprojection);
+    v.field("automask", c.loss.automask);
+    v.field("automask_from_step", c.loss.automask_from_step);
+    v.field("smoothness", c.loss.smoothness);
+    v.field("smooth_on_depth", c.loss.smooth_on_depth);
+    v.field("full_res_warp", c.loss.full_res_warp);
+    v.field("validity_mask", c.loss.validity_mask);
+    v.field("disp_norm", c.loss.disp_norm);
+    v.field("padding", c.loss.padding);
+  });
+  v.section("optim", [&] {
+    v.field("batch_size", c.optim.batch_size);
+    v.field("lr", c.optim.lr);
+    v.field("beta1", c.optim.beta1);
+    v.field("beta2", c.optim.beta2);
+    v.field("weight_decay", c.optim.weight_decay);
+    v.field("schedule", c.optim.schedule);
+    v.field("step_size", c.optim.step_size);
+    v.field("gamma", c.optim.gamma);
+  });
+  v.section("train", [&] {
+    v.field("steps", c.train.steps);
+    v.field("seed", c.train.seed);
+    v.field("device", c.train.device);
+    v.field("out_dir", c.train.out_dir);
+    v.field("init_checkpoint", c.train.init_checkpoint);
+    v.field("freeze_pose_from_step", c.train.freeze_pose_from_step);
+    v.field("oracle", c.train.oracle);
+    v.field("oracle_scale", c.train.oracle_scale);
+    v.field("log_every", c.train.log_every);
+    v.field("image_every", c.train.image_every);
+    v.field("val_every", c.train.val_every);
+    v.field("val_batches", c.train.val_batches);
+    v.field("checkpoint_every", c.train.checkpoint_every);
+    v.field("keep_last", c.train.keep_last);
+    v.field("threads", c.train.threads);
+    v.field("dist_backend", c.train.dist_backend);
+    v.field("dist_timeout_s", c.train.dist_timeout_s);
+  });
+  v.section("eval", [&] {
+    v.field("every", c.eval.every);
+    v.field("kitti_dir", c.eval.kitti_dir);
+    v.field("test_files", c.eval.test_files);
+    v.field("train_files", c.eval.train_files);
+    v.field("odometry_dir", c.eval.odometry_dir);
+    v.field("sequence", c.eval.sequence);
+  });
+}
+
+template <class T>
+const char* type_name() {
+  if constexpr (std::is_same_v<T, bool>) return "true or false";
+  else if constexpr (std::is_integral_v<T>) return "an integer";
+  else if constexpr (std::is_floating_point_v<T>) return "a number";
+  else return "a string";
+}
+
+class Reader {
+ public:
+  Reader(YAML::Node root, std::string origin) : node_(std::move(root)), origin_(std::move(origin)) {
+    if (!node_.IsMap()) throw Error(origin_ + ": expected a mapping of sections (data, model, loss, optim, train, eval)");
+  }
+
+  void section(const std::string& name, const std::function<void()>& body) {
+    seen_top_.insert(name);
+    YAML::Node parent = node_;
+    YAML::Node sec = parent[name];
+    if (sec && !sec.IsNull() && !sec.IsMap()) fail_key(name, "expected a mapping");
+    prefix_ = name;
+    // Node::reset rebinds; operator= would overwrite the node's content.
+    if (sec && sec.IsMap()) {
+      node_.reset(sec);
+      seen_.clear();
+      body();
+      for (const auto& kv : sec) {
+        const auto key = kv.first.as<std::string>();
+        if (!seen_.count(key)) fail_key(name + "." + key, "unknown key");
+      }
+    }
+    node_.reset(parent);
+    prefix_.clear();
+  }
+
+  template <class T>
+  void field(const std::string& name, T& value) {
+    seen_.insert(name);
+    const YAML::Node n = node_[name];
+    if (!n) return;
+    const std::string key = prefix_ + "." + name;
+    if (!n.IsScalar()) fail_key(key, std::string("expected ") + type_name<T>());
+    try {
+      if constexpr (std::is_same_v<T, std::string>) {
+        value = n.as<std::string>();
+      } else if constexpr (std::is_unsigned_v<T>) {
+        const auto s = n.as<std::string>();
+        if (!s.empty() && s[0] == '-') throw YAML::BadConversion(n.Mark());
+        value = n.as<T>();
+      } else {
+        value = n.as<T>();
+      }
+    } catch (const YAML::BadConversion&) {
+      fail_key(key, std::string("expected ") + type_name<T>() + ", got '" + n.as<std::string>() + "'");
+    }
+  }
+
+  void finish() {
+    for (const auto& kv : node_) {
+      const auto key = kv.first.as<std::string>();
+      if (!seen_top_.count(key)) fail_key(key, "unknown section (expected data, model, loss, optim, train, eval)");
+    }
+  }
+
+ private:
+  [[noreturn]] void fail_key(const std::string& key, const std::string& what) {
+    throw Error(origin_ + ": key '" + key + "': " + what);
+  }
+  YAML::Node node_;
+  std::string origin_;
+  std::string prefix_;
+  std::set<std::string> seen_, seen_top_;
+};
+
+class Writer {
+ public:
+  void section(const std::string& name, const std::function<void()>& body) {
+    out_ << YAML::Key << name << YAML::Value << YAML::BeginMap;
+    body();
+    out_ << YAML::EndMap;
+  }
+  template <class T>
+  void field(const std::string& name, T& value) {
+    if constexpr (std::is_floating_point_v<T>) {
+      char buf[32];  // shortest text that reads back to the same double
+      const auto r = std::to_chars(buf, buf + sizeof(buf), static_cast<double>(value));
+      out_ << YAML::Key << name << YAML::Value << std::string(buf, r.ptr);
+    } else {
+      out_ << YAML::Key << name << YAML::Value << value;
+    }
+  }
+  YAML::Emitter& out() { return out_; }
+
+ private:
+  YAML::Emitter out_;
+};
+
+void apply_override(YAML::Node& root, const std::string& origin, const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0) {
+    throw Error(origin + ": --set expects key.path=value, got '" + assignment + "'");
+  }
+  const std::string path = assignment.substr(0, eq);
+  YAML::Node value;
+  try {
+    value = YAML::Load(assignment.substr(eq + 1));
+  } catch (const YAML::Exception& e) {
+    throw Error(origin + ": --set " + path + ": cannot parse value: " + e.msg);
+  }
+  std::vector<std::string> parts;
+  std::stringstream ss(path);
+  std::string part;
+  while (std::getline(ss, part, '.')) parts.push_back(part);
+  if (parts.size() != 2 || parts[0].empty() || parts[1].empty()) {
+    throw Error(origin + ": --set " + path + ": expected section.key (for example optim.lr)");
+  }
+  if (!root[parts[0]] || root[parts[0]].IsNull()) root[parts[0]] = YAML::Node(YAML::NodeType::Map);
+  root[parts[0]][parts[1]] = value;
+}
+
+template <class T>
+void require(bool ok, const std::string& origin, const std::string& key, const T& value, const std::string& what) {
+  if (!ok) {
+    std::ostringstream s;
+    s << origin << ": key '" << key << "': " << what << ", got " << value;
+    throw Error(s.str());
+  }
+}
+
+bool one_of(const std::string& v, std::initializer_list<const char*> options) {
+  for (const char* o : options)
+    if (v == o) return true;
+  return false;
+}
+
+}  // namespace
+
+void Config::validate(const std::string& o) const {
+  require(data.seq_length >= 3 && data.seq_length % 2 == 1, o, "data.seq_length", data.seq_length, "expected an odd number >= 3");
+  require(loss.num_scales >= 1 && loss.num_scales <= 4, o, "loss.num_scales", loss.num_scales, "expected 1..4");
+  const int64_t stride = int64_t{1} << (loss.num_scales - 1);
+  require(data.height >= 32 && data.height % stride == 0, o, "data.height", data.height,
+          "expected >= 32 and divisible by 2^(num_scales-1) = " + std::to_string(stride));
+  require(data.width >= 32 && data.width % stride == 0, o, "data.width", data.width,
+          "expected >= 32 and divisible by 2^(num_scales-1) = " + std::to_string(stride));
+  require(data.num_workers >= 0 && data.num_workers <= 64, o, "data.num_workers", data.num_workers, "expected 0..64");
+  require(data.prefetch >= 1, o, "data.prefetch", data.prefetch, "expected >= 1");
+  require(one_of(data.on_bad_sample, {"fail", "skip"}), o, "data.on_bad_sample", data.on_bad_sample, "expected fail or skip");
+  require(model.width > 0 && model.width <= 4, o, "model.width", model.width, "expected a multiplier in (0, 4]");
+  require(model.pose_width >= 0 && model.pose_width <= 4, o, "model.pose_width", model.pose_width,
+          "expected 0 (model.width) or a multiplier in (0, 4]");
+  require(model.disp_init == 0 || (model.disp_init > 0.01 && model.disp_init < 10.01), o, "model.disp_init",
+          model.disp_init, "expected 0 (the reference's zero bias) or a disparity in (0.01, 10.01)");
+  require(one_of(model.align, {"resize", "crop"}), o, "model.align", model.align, "expected resize or crop");
+  require(one_of(model.rotation, {"euler", "quaternion"}), o, "model.rotation", model.rotation, "expected euler or quaternion");
+  require(loss.smooth_weight >= 0, o, "loss.smooth_weight", loss.smooth_weight, "expected >= 0");
+  require(loss.exp_weight >= 0, o, "loss.exp_weight", loss.exp_weight, "expected >= 0");
+  require(loss.ssim_weight >= 0 && loss.ssim_weight <= 1, o, "loss.ssim_weight", loss.ssim_weight, "expected 0..1");
+  require(one_of(loss.smoothness, {"second_order", "edge_aware"}), o, "loss.smoothness", loss.smoothness, "expected second_order or edge_aware");
+  require(loss.disp_norm >= 0 && loss.disp_norm <= 10, o, "loss.disp_norm", loss.disp_norm,
+          "expected 0 (off) or the mean disparity to warp with, in (0, 10]");
+  require(loss.automask_from_step >= 0, o, "loss.automask_from_step", loss.automask_from_step, "expected >= 0");
+  require(loss.automask_from_step == 0 || loss.automask, o, "loss.automask_from_step", loss.automask_from_step,
+          "expected loss.automask: true (it says when automasking starts)");
+  require(one_of(loss.padding, {"zeros", "border"}), o, "loss.padding", loss.padding, "expected zeros or border");
+  require(optim.batch_size >= 1, o, "optim.batch_size", optim.batch_size, "expected >= 1");
+  require(optim.lr > 0 && optim.lr < 1, o, "optim.lr", optim.lr, "expected a learning rate in (0, 1)");
+  require(optim.beta1 >= 0 && optim.beta1 < 1, o, "optim.beta1", optim.beta1, "expected [0, 1)");
+  require(optim.beta2 >= 0 && optim.beta2 < 1, o, "optim.beta2", optim.beta2, "expected [0, 1)");
+  require(optim.weight_decay >= 0, o, "optim.weight_decay", optim.weight_decay, "expected >= 0");
+  require(one_of(optim.schedule, {"constant", "step", "cosine"}), o, "optim.schedule", optim.schedule, "expected constant, step or cosine");
+  require(optim.step_size >= 1, o, "optim.step_size", optim.step_size, "expected >= 1");
+  require(optim.gamma > 0 && optim.gamma <= 1, o, "optim.gamma", optim.gamma, "expected (0, 1]");
+  require(train.steps >= 1, o, "train.steps", train.steps, "expected >= 1");
+  require(std::regex_match(train.device, std::regex("auto|cpu|cuda(:[0-9]+)?")), o, "train.device", train.device,
+          "expected auto, cpu, cuda or cuda:N");
+  require(!train.out_dir.empty(), o, "train.out_dir", "''", "expected a folder");
+  require(train.log_every >= 1, o, "train.log_every", train.log_every, "expected >= 1");
+  require(train.image_every >= 0, o, "train.image_every", train.image_every, "expected >= 0");
+  require(train.val_every >= 0, o, "train.val_every", train.val_every, "expected >= 0");
+  require(train.val_batches >= 0, o, "train.val_batches", train.val_batches, "expected >= 0");
+  require(train.checkpoint_every >= 1, o, "train.checkpoint_every", train.checkpoint_every, "expected >= 1");
+  require(train.keep_last >= 1, o, "train.keep_last", train.keep_last, "expected >= 1");
+  require(train.threads >= 0, o, "train.threads", train.threads, "expected >= 0");
+  require(one_of(train.dist_backend, {"auto", "gloo", "nccl"}), o, "train.dist_backend", train.dist_backend,
+          "expected auto, gloo or nccl");
+  require(train.dist_timeout_s > 0, o, "train.dist_timeout_s", train.dist_timeout_s, "expected > 0");
+  require(train.freeze_pose_from_step >= 0, o, "train.freeze_pose_from_step", train.freeze_pose_from_step,
+          "expected >= 0 (0: never)");
+  require(one_of(train.oracle, {"none", "pose"}), o, "train.oracle", train.oracle, "expected none or pose");
+  require(train.oracle == "none" || model.rotation == "euler", o, "train.oracle", train.oracle,
+          "expected model.rotation: euler (the true motion is given as Euler angles)");
+  require(train.oracle_scale > 0, o, "train.oracle_scale", train.oracle_scale, "expected > 0");
+  require(eval.every >= 0, o, "eval.every", eval.every, "expected >= 0");
+  if (eval.every > 0) {
+    require(eval.every % train.log_every == 0, o, "eval.every", eval.every,
+            "expected a multiple of train.log_every (" + std::to_string(train.log_every) + ")");
+    require(!eval.test_files.empty() || !eval.odometry_dir.empty(), o, "eval.every", eval.every,
+            "expected eval.test_files (depth) or eval.odometry_dir (pose) to evaluate");
+  }
+  require(eval.test_files.empty() || !eval.kitti_dir.empty(), o, "eval.kitti_dir", "''",
+          "expected the KITTI raw root of eval.test_files");
+  require(eval.train_files.empty() || !eval.test_files.empty(), o, "eval.train_files", eval.train_files,
+          "expected eval.test_files too (the baseline is scored on them)");
+}
+
+models::DispNetOptions Config::dispnet_options() const {
+  models::DispNetOptions o;
+  o.width = model.width;
+  o.initial_disparity = model.disp_init;
+  o.batch_norm = model.batch_norm;
+  o.align = model.align == "crop" ? models::Align::Crop : models::Align::Resize;
+  return o;
+}
+
+models::PoseExpNetOptions Config::posexpnet_options() const {
+  models::PoseExpNetOptions o;
+  o.num_sources = num_sources();
+  o.explainability = uses_explainability();
+  o.width = model.pose_width > 0 ? model.pose_width : model.width;
+  o.batch_norm = model.batch_norm || model.pose_batch_norm;
+  o.align = model.align == "crop" ? models::Align::Crop : models::Align::Resize;
+  return o;
+}
+
+losses::LossOptions Config::loss_options() const {
+  losses::LossOptions o;
+  o.num_scales = loss.num_scales;
+  o.smooth_weight = loss.smooth_weight;
+  o.exp_weight = loss.exp_weight;
+  o.ssim_weight = loss.ssim_weight;
+  o.min_reprojection = loss.min_reprojection;
+  o.automask = loss.automask;
+  o.smoothness = loss.smoothness == "edge_aware" ? losses::Smoothness::EdgeAwareFirstOrder
+                                                 : losses::Smoothness::SecondOrder;
+  o.smooth_on_depth = loss.smooth_on_depth;
+  o.full_res_warp = loss.full_res_warp;
+  o.validity_mask = loss.validity_mask;
+  o.disp_norm = loss.disp_norm;
+  o.padding = loss.padding == "border" ? geometry::Padding::Border : geometry::Padding::Zeros;
+  o.rotation = model.rotation == "quaternion" ? geometry::RotationMode::Quaternion : geometry::RotationMode::Euler;
+  return o;
+}
+
+namespace {
+
+// yaml-cpp keeps the first of two equal keys and drops the other silently
+// (and an unknown key in the dropped copy would go unnoticed): refuse them,
+// and keys that are not plain names.
+void check_keys(const YAML::Node& node, const std::string& origin, int depth) {
+  if (depth > 32) throw Error(origin + ":" + std::to_string(node.Mark().line + 1) + ": nested too deeply for a config");
+  if (node.IsSequence()) {
+    for (const auto& item : node) check_keys(item, origin, depth + 1);
+  } else if (node.IsMap()) {
+    std::map<std::string, int> lines;
+    for (const auto& kv : node) {
+      const int line = kv.first.Mark().line + 1;
+      if (!kv.first.IsScalar()) throw Error(origin + ":" + std::to_string(line) + ": expected a plain key name");
+      const auto key = kv.first.Scalar();
+      if (lines.count(key)) {
+        throw Error(origin + ":" + std::to_string(line) + ": key '" + key + "' appears twice (first on line " +
+                    std::to_string(lines[key]) + ")");
+      }
+      lines[key] = line;
+      check_keys(kv.second, origin, depth + 1);
+    }
+  }
+}
+
+}  // namespace
+
+Config parse_config(const std::string& yaml, const std::string& origin, const std::vector<std::string>& overrides) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml);
+  } catch (const YAML::Exception& e) {
+    throw Error(origin + ":" + std::to_string(e.mark.line + 1) + ": invalid YAML: " + e.msg);
+  }
+  if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
+  check_keys(root, origin, 0);
+  for (const auto& o : overrides) apply_override(root, origin, o);
+  Config c;
+  Reader reader(root, origin);
+  visit(c, reader);
+  reader.finish();
+  c.validate(origin);
+  return c;
+}
+
+Config load_config(const std::string& path, const std::vector<std::string>& overrides) {
+  return parse_config(read_text_file(path), path, overrides);
+}
+
+std::string to_yaml(const Config& config) {
+  Config c = config;
+  Writer w;
+  w.out() << YAML::BeginMap;
+  visit(c, w);
+  w.out() << YAML::EndMap;
+  return std::string(w.out().c_str()) + "\n";
+}
+
+}  // namespace sfm

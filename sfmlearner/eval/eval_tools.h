@@ -1,0 +1,71 @@
+// The eval-depth and eval-pose runs behind the command line (and the demo).
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json_fwd.hpp>
+
+#include "sfmlearner/metrics/metrics.h"
+
+namespace sfm {
+class DepthPredictor;
+class PoseEstimator;
+}  // namespace sfm
+
+namespace sfm::eval {
+
+// The metrics as JSON, one spelling for every file that writes them.
+nlohmann::json depth_metrics_json(const DepthMetrics& m);
+
+struct EvalDepthOptions {
+  std::string kitti_dir;
+  std::string test_files;
+  std::string checkpoint;        // a training checkpoint or an exported depth.pt
+  std::string predictions;       // or an [N,H,W] .npy of depths, one per test line
+  std::shared_ptr<DepthPredictor> model;  // or a network in memory (the trainer's learning curve)
+  std::string train_files;       // optional: a list for the "train set mean" baseline
+  std::string out_dir;           // predictions.npy, per_image.csv, summary.md, summary.tex
+  std::string name = "ours";
+  bool skip_missing = false;
+  DepthEvalOptions protocol;
+};
+
+struct EvalDepthResult {
+  DepthMetrics mean;
+  DepthMetrics baseline;  // train set mean (when train_files is given)
+  bool has_baseline = false;
+  int64_t images = 0;
+  int64_t missing = 0;
+  std::string table_markdown;
+};
+
+EvalDepthResult run_eval_depth(const EvalDepthOptions& options);
+
+struct EvalPoseOptions {
+  std::string odometry_dir;      // holds sequences/NN and poses/NN.txt
+  std::string sequence = "09";
+  std::string checkpoint;        // a training checkpoint or an exported pose.pt
+  std::string predictions;       // or a folder of TUM snippet files (%06d.txt by first frame)
+  std::shared_ptr<PoseEstimator> model;  // or a network in memory (the trainer's learning curve)
+  std::string out_dir;
+  std::string write_gt_snippets; // write the ground-truth snippets (TUM) here
+  int seq_length = 5;
+  std::string name = "ours";
+};
+
+struct EvalPoseResult {
+  AteStats ate;
+  AteStats mean_odometry;
+  int64_t negative_scale = 0;  // snippets whose least-squares scale came out negative (motion backwards)
+  OdometryErrors odometry;  // the chained full trajectory (when predicted here)
+  bool has_odometry = false;
+  int64_t snippets = 0;
+  std::string table_markdown;
+};
+
+EvalPoseResult run_eval_pose(const EvalPoseOptions& options);
+
+}  // namespace sfm::eval

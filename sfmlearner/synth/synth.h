@@ -1,0 +1,59 @@
+// A synthetic driving world with exact ground truth, written in the KITTI raw
+// and KITTI odometry layouts so every tool runs on it unchanged.
+//
+// World frame: camera 0 (rectified) at frame 0, KITTI camera axes (x right,
+// y down, z forward); the ground lies 1.65 m below the camera path. Scenes
+// are oriented boxes (buildings, walls, parked cars, poles, trees) placed
+// along the path, a textured road with lane markings, and a sky at infinity.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sfmlearner/io/kitti.h"
+
+namespace sfm::synth {
+
+struct SynthOptions {
+  std::string out_dir;
+  std::string layout = "kitti_raw";   // kitti_raw | kitti_odometry
+  std::string trajectory = "straight";  // straight | curved | stop_and_go | drive | a poses file (KITTI odometry)
+  int64_t frames = 100;
+  int64_t first_frame = 0;            // poses file: first line used
+  int64_t subsample = 1;              // poses file: every N-th pose
+  double speed = 1.2;                 // m per frame (10 Hz) for the built-in trajectories; drive: the top speed
+  int width = 1242;
+  int height = 375;
+  uint64_t seed = 0;
+  int moving_cars = 0;                // independently moving cars (exercise the explainability mask)
+  bool lighting_change = false;       // slow global brightness change over the sequence
+  std::vector<int> cameras{2, 3};     // colour cameras to render
+  std::string date = "2011_09_26";
+  int drive = 1;                      // kitti_raw: 2011_09_26_drive_0001_sync
+  std::string sequence = "00";        // kitti_odometry
+  bool velodyne = true;
+  int supersample = 3;                // edge pixels: supersample x supersample rays
+  int threads = 2;
+  bool progress = true;
+};
+
+// The real 2011_09_26 rig (P_rect_02/03, R_rect_00, velo_to_cam, imu_to_velo),
+// with the projections scaled to width x height.
+kitti::DriveCalib kitti_rig(int width, int height);
+
+struct SynthSummary {
+  int64_t frames = 0;
+  std::string drive_dir;  // the folder holding image_02 etc. (kitti_raw) or sequences/NN (odometry)
+  double seconds_per_frame = 0;
+};
+
+SynthSummary generate(const SynthOptions& options);
+
+// world_from_cam0 for every frame of a trajectory (exposed for tests).
+std::vector<Eigen::Matrix4d> make_trajectory(const SynthOptions& options);
+
+}  // namespace sfm::synth

@@ -1,0 +1,122 @@
+#include "sfmlearner/train/heldout.h"
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+
+#include "sfmlearner/core/text_io.h"
+#include "sfmlearner/deploy/predictor.h"
+#include "sfmlearner/eval/eval_tools.h"
+
+namespace sfm {
+
+namespace fs = std::filesystem;
+
+HeldOutPoint evaluate_held_out(Trainer& t, HeldOutBaselines& baselines) {
+  const Config& c = t.config();
+  HeldOutPoint p;
+  p.step = t.step();
+  if (!c.eval.test_files.empty()) {
+    eval::EvalDepthOptions o;
+    o.kitti_dir = c.eval.kitti_dir;
+    o.test_files = c.eval.test_files;
+    if (!baselines.has_depth) o.train_files = c.eval.train_files;
+    o.model = std::make_shared<DepthPredictor>(t.disp_net(), c.data.height, c.data.width, t.device());
+    const auto r = eval::run_eval_depth(o);
+    p.has_depth = true;
+    p.depth = r.mean;
+    if (r.has_baseline) {
+      baselines.has_depth = true;
+      baselines.mean_depth = r.baseline;
+    }
+  }
+  if (!c.eval.odometry_dir.empty()) {
+    eval::EvalPoseOptions o;
+    o.odometry_dir = c.eval.odometry_dir;
+    o.sequence = c.eval.sequence;
+    o.seq_length = static_cast<int>(c.data.seq_length);
+    o.model = std::make_shared<PoseEstimator>(t.pose_net(), c.data.height, c.data.width, c.data.seq_length,
+                                              c.loss_options().rotation, t.device());
+    const auto r = eval::run_eval_pose(o);
+    p.has_pose = true;
+    p.ate = r.ate;
+    p.negative_scale = r.negative_scale;
+    baselines.has_pose = true;
+    baselines.mean_odometry = r.mean_odometry;
+  }
+  return p;
+}
+
+namespace {
+
+constexpr const char* kHeader = "step,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3,ate,ate_std,negative_scale_snippets,depth_range\n";
+
+}  // namespace
+
+void HeldOutHook::before_train(Trainer& t) {
+  if (t.config().eval.every <= 0) return;
+  const fs::path csv = fs::path(t.config().train.out_dir) / "heldout.csv";
+  if (write_files_) truncate_log(csv, t.step());
+  if (t.step() == 0) run(t);  // the curve starts at the untrained networks
+}
+
+void HeldOutHook::after_step(Trainer& t, const StepResult& r, const Batch&) {
+  const auto& c = t.config();
+  if (c.eval.every <= 0 || (r.step % c.eval.every != 0 && r.step != c.train.steps)) return;
+  run(t);
+}
+
+void HeldOutHook::run(Trainer& t) {
+  const auto t0 = std::chrono::steady_clock::now();
+  latest_ = evaluate_held_out(t, baselines_);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const auto& d = latest_.depth;
+  std::string line = "step " + std::to_string(latest_.step) + ": held-out";
+  char b[512];
+  if (latest_.has_depth) {
+    std::snprintf(b, sizeof(b), " depth abs_rel %.4f a1 %.3f range %.2f", d.abs_rel, d.a1, d.range);
+    line += b;
+    if (baselines_.has_depth) {
+      std::snprintf(b, sizeof(b), " (mean depth %.4f / %.3f)", baselines_.mean_depth.abs_rel, baselines_.mean_depth.a1);
+      line += b;
+    }
+  }
+  if (latest_.has_pose) {
+    std::snprintf(b, sizeof(b), "%s pose ATE %.4f (mean odometry %.4f)", latest_.has_depth ? "," : "", latest_.ate.mean,
+                  baselines_.mean_odometry.mean);
+    line += b;
+    if (latest_.negative_scale > 0) line += ", " + std::to_string(latest_.negative_scale) + " snippets backwards";
+  }
+  std::snprintf(b, sizeof(b), " [%.1f s]", seconds);
+  spdlog::info("{}{}", line, b);
+  if (!write_files_) return;
+  const fs::path dir = t.config().train.out_dir;
+  const fs::path csv = dir / "heldout.csv";
+  const bool fresh = !fs::exists(csv) || fs::file_size(csv) == 0;
+  std::ofstream out(csv, std::ios::app);
+  if (fresh) out << kHeader;
+  auto num = [&](bool has, double v) -> std::string {
+    if (!has) return "";
+    std::snprintf(b, sizeof(b), "%.6g", v);
+    return b;
+  };
+  const bool hd = latest_.has_depth, hp = latest_.has_pose;
+  out << latest_.step << "," << num(hd, d.abs_rel) << "," << num(hd, d.sq_rel) << "," << num(hd, d.rmse) << ","
+      << num(hd, d.rmse_log) << "," << num(hd, d.a1) << "," << num(hd, d.a2) << "," << num(hd, d.a3) << ","
+      << num(hp, latest_.ate.mean) << "," << num(hp, latest_.ate.std) << ","
+      << (hp ? std::to_string(latest_.negative_scale) : std::string()) << "," << num(hd, d.range) << "\n";
+  nlohmann::json j;
+  const auto& m = baselines_.mean_depth;
+  if (baselines_.has_depth) {
+    j["mean_depth"] = eval::depth_metrics_json(m);
+  }
+  if (baselines_.has_pose) {
+    j["mean_odometry"] = {{"ate_mean", baselines_.mean_odometry.mean}, {"ate_std", baselines_.mean_odometry.std}};
+  }
+  write_file_atomic((dir / "heldout_baselines.json").string(), j.dump(2) + "\n");
+}
+
+}  // namespace sfm

@@ -1,0 +1,127 @@
+// Training: a short train_step (data -> losses -> backward -> step) and hooks
+// around it for logging, validation, checkpoints and the learning-rate
+// schedule.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "losses/loss.h"
+#include "models/dispnet.h"
+#include "models/posexpnet.h"
+#include "sfmlearner/core/config.h"
+#include "sfmlearner/data/dataset.h"
+#include "sfmlearner/train/distributed.h"
+
+namespace sfm {
+
+// auto -> cuda when available, else cpu.
+torch::Device resolve_device(const std::string& name);
+
+struct StepResult {
+  int64_t step = 0;  // the step just completed (1-based)
+  losses::LossTerms terms;
+  torch::Tensor disparity;       // [B,1,H,W] full-resolution disparity (detached)
+  torch::Tensor explainability;  // [B,N,H,W] masks (detached), undefined without them
+  torch::Tensor pose;            // [B,N,6] predicted target -> source motion (detached)
+  double lr = 0;
+};
+
+class Trainer {
+ public:
+  Trainer(Config config, torch::Device device);
+
+  // One optimisation step on `batch` (already on the device).
+  StepResult train_step(const Batch& batch);
+  // Mean loss terms over batches, without gradients or augmentation.
+  std::map<std::string, double> evaluate(const std::vector<Batch>& batches);
+
+  // Forward pass and loss, shared by training and validation.
+  StepResult compute_losses(const Batch& batch);
+
+  void set_lr(double lr);
+  double lr() const;
+
+  // One file: both networks, the optimizer, the step, the config and the RNG
+  // state; written to a temporary name and renamed.
+  void save_checkpoint(const std::string& path) const;
+  // Restores everything (resume), or with weights_only the networks alone (fine-tuning).
+  void load_checkpoint(const std::string& path, bool weights_only = false);
+
+  // Called after backward with every parameter's gradient: data-parallel
+  // training all-reduces here.
+  std::function<void(std::vector<torch::Tensor>&)> gradient_hook;
+
+  const Config& config() const { return config_; }
+  torch::Device device() const { return device_; }
+  int64_t step() const { return step_; }
+  models::DispNet& disp_net() { return disp_net_; }
+  models::PoseExpNet& pose_net() { return pose_net_; }
+  std::vector<torch::Tensor> parameters() const;
+
+ private:
+  void check_finite(const losses::LossTerms& terms) const;
+  void check_gradients() const;
+  bool pose_frozen() const {
+    return config_.train.freeze_pose_from_step > 0 && step_ >= config_.train.freeze_pose_from_step;
+  }
+
+  Config config_;
+  torch::Device device_;
+  losses::LossOptions loss_options_;
+  models::DispNet disp_net_{nullptr};
+  models::PoseExpNet pose_net_{nullptr};
+  std::unique_ptr<torch::optim::Adam> optimizer_;
+  int64_t step_ = 0;
+};
+
+class Hook {
+ public:
+  virtual ~Hook() = default;
+  virtual void before_train(Trainer&) {}
+  virtual void before_step(Trainer&, int64_t /*next_step*/) {}
+  virtual void after_step(Trainer&, const StepResult&, const Batch&) {}
+  virtual void after_train(Trainer&) {}
+};
+
+// Learning rate per step from optim.schedule.
+double scheduled_lr(const OptimConfig& optim, int64_t steps, int64_t step);
+
+struct TrainRunOptions {
+  bool resume = false;          // continue from the newest checkpoint in train.out_dir
+  std::string resume_from;      // or from this file
+  bool progress = true;         // progress bar / lines on stderr
+  bool is_main_rank = true;     // only the main rank writes logs and checkpoints
+  int rank = 0;
+  int world_size = 1;
+  DistEnv dist;                 // MASTER_ADDR / MASTER_PORT when world_size > 1
+};
+
+struct TrainSummary {
+  int64_t start_step = 0;
+  int64_t end_step = 0;
+  double first_photometric = 0;  // mean over the first logging window
+  double last_photometric = 0;   // mean over the last logging window
+  double first_total = 0;
+  double last_total = 0;
+  double best_val = 0;
+  int64_t skipped_samples = 0;
+  double seconds = 0;
+};
+
+// The whole `sfmlearner train` run: datasets, loader, hooks, resume.
+TrainSummary run_training(const Config& config, const TrainRunOptions& options);
+
+// Keeps a log's header and the rows whose first column (the step) is <= step
+// (CSV rows or JSON lines), so a resumed run does not log a step twice.
+void truncate_log(const std::string& path, int64_t step);
+
+// The newest complete checkpoint (ckpt_<step>.pt) in `dir`, or "" if none.
+std::string latest_checkpoint(const std::string& dir);
+
+}  // namespace sfm

@@ -1,0 +1,127 @@
+#include "sfmlearner/core/config.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "sfmlearner/core/error.h"
+#include "tests/test_util.h"
+
+namespace sfm {
+namespace {
+
+std::string configs() { return std::string(SFM_SOURCE_DIR) + "/configs/"; }
+
+std::string error_of(const std::string& yaml, const std::vector<std::string>& overrides = {}) {
+  try {
+    parse_config(yaml, "test.yaml", overrides);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Config, PublishedDepthSettingHasThePapersValues) {
+  const auto c = load_config(configs() + "kitti_depth.yaml");
+  EXPECT_EQ(c.data.seq_length, 3);
+  EXPECT_EQ(c.data.height, 128);
+  EXPECT_EQ(c.data.width, 416);
+  EXPECT_DOUBLE_EQ(c.loss.smooth_weight, 0.5);
+  EXPECT_DOUBLE_EQ(c.loss.exp_weight, 0.2);
+  EXPECT_DOUBLE_EQ(c.optim.lr, 2e-4);
+  EXPECT_DOUBLE_EQ(c.optim.beta1, 0.9);
+  EXPECT_DOUBLE_EQ(c.optim.beta2, 0.999);
+  EXPECT_EQ(c.optim.batch_size, 4);
+  EXPECT_EQ(c.model.width, 1.0);
+  EXPECT_TRUE(c.uses_explainability());
+  EXPECT_EQ(load_config(configs() + "kitti_pose.yaml").data.seq_length, 5);
+  EXPECT_EQ(load_config(configs() + "cityscapes_kitti_finetune.yaml").train.init_checkpoint, "runs/cityscapes/best.pt");
+}
+
+TEST(Config, EveryShippedConfigLoads) {
+  for (const auto& e : std::filesystem::directory_iterator(configs())) {
+    if (e.path().extension() == ".yaml") {
+      EXPECT_NO_THROW(load_config(e.path().string())) << e.path();
+    }
+  }
+}
+
+TEST(Config, UnknownKeysWrongTypesAndRangesNameTheKeyPath) {
+  EXPECT_EQ(error_of("loss:\n  smoth_weight: 0.1\n"), "test.yaml: key 'loss.smoth_weight': unknown key");
+  EXPECT_NE(error_of("optimizer:\n  lr: 1\n").find("key 'optimizer': unknown section"), std::string::npos);
+  EXPECT_EQ(error_of("optim:\n  lr: fast\n"), "test.yaml: key 'optim.lr': expected a number, got 'fast'");
+  EXPECT_EQ(error_of("data:\n  flip: maybe\n"), "test.yaml: key 'data.flip': expected true or false, got 'maybe'");
+  EXPECT_EQ(error_of("data:\n  height: 12.5\n"), "test.yaml: key 'data.height': expected an integer, got '12.5'");
+  EXPECT_NE(error_of("data:\n  seq_length: 4\n").find("key 'data.seq_length': expected an odd number >= 3, got 4"),
+            std::string::npos);
+  EXPECT_NE(error_of("data:\n  width: 100\n").find("key 'data.width'"), std::string::npos);
+  EXPECT_NE(error_of("optim:\n  schedule: warp\n").find("optim.schedule"), std::string::npos);
+  EXPECT_NE(error_of("train:\n  device: tpu\n").find("train.device"), std::string::npos);
+  EXPECT_NE(error_of("train:\n  seed: -1\n").find("train.seed"), std::string::npos);
+  // The learning curve: a held-out evaluation needs something to evaluate, at logged steps.
+  EXPECT_NE(error_of("eval:\n  every: 100\n").find("key 'eval.every': expected eval.test_files (depth) or "
+                                                   "eval.odometry_dir (pose)"),
+            std::string::npos);
+  EXPECT_NE(error_of("train:\n  log_every: 50\neval:\n  every: 120\n  odometry_dir: /o\n")
+                .find("key 'eval.every': expected a multiple of train.log_every (50), got 120"),
+            std::string::npos);
+  EXPECT_NE(error_of("eval:\n  test_files: t.txt\n").find("key 'eval.kitti_dir'"), std::string::npos);
+  EXPECT_NE(error_of("eval:\n  evry: 5\n").find("key 'eval.evry': unknown key"), std::string::npos);
+  EXPECT_NE(error_of("model:\n  pose_width: -1\n").find("key 'model.pose_width'"), std::string::npos);
+  EXPECT_NE(error_of("data: [1, 2]\n").find("key 'data': expected a mapping"), std::string::npos);
+  EXPECT_NE(error_of("data:\n  root: [a]\n").find("key 'data.root': expected a string"), std::string::npos);
+  EXPECT_NE(error_of("data:\n  root: a\n  : b\n  x: [\n").find("test.yaml:"), std::string::npos);
+}
+
+TEST(Config, OverridesApplyAndAreCheckedLikeTheFile) {
+  const auto c = parse_config("optim:\n  lr: 0.001\n", "t.yaml", {"optim.lr=1e-4", "data.flip=true", "train.out_dir=x"});
+  EXPECT_DOUBLE_EQ(c.optim.lr, 1e-4);
+  EXPECT_TRUE(c.data.flip);
+  EXPECT_EQ(c.train.out_dir, "x");
+  EXPECT_EQ(error_of("", {"optim.lrr=1"}), "test.yaml: key 'optim.lrr': unknown key");
+  EXPECT_NE(error_of("", {"lr"}).find("--set expects key.path=value"), std::string::npos);
+  EXPECT_NE(error_of("", {"optim.lr=abc"}).find("expected a number, got 'abc'"), std::string::npos);
+}
+
+TEST(Config, PoseBatchNormGivesPoseExpNetAloneBatchNorm) {
+  const auto plain = parse_config("", "t.yaml");
+  EXPECT_FALSE(plain.dispnet_options().batch_norm);
+  EXPECT_FALSE(plain.posexpnet_options().batch_norm);
+  const auto pose_only = parse_config("model:\n  pose_batch_norm: true\n", "t.yaml");
+  EXPECT_FALSE(pose_only.dispnet_options().batch_norm);
+  EXPECT_TRUE(pose_only.posexpnet_options().batch_norm);
+  const auto both = parse_config("", "t.yaml", {"model.batch_norm=true"});
+  EXPECT_TRUE(both.dispnet_options().batch_norm);
+  EXPECT_TRUE(both.posexpnet_options().batch_norm);
+  const auto reverse = parse_config("data:\n  time_reverse: true\n", "t.yaml");
+  EXPECT_TRUE(reverse.data.time_reverse);
+}
+
+TEST(Config, AutomaskFromStepNeedsAutomasking) {
+  EXPECT_EQ(parse_config("loss: {automask: true, automask_from_step: 750}\n", "t.yaml").loss.automask_from_step, 750);
+  EXPECT_NE(error_of("loss: {automask_from_step: 750}\n").find("expected loss.automask: true"), std::string::npos)
+      << error_of("loss: {automask_from_step: 750}\n");
+  EXPECT_NE(error_of("loss: {automask: true, automask_from_step: -1}\n").find("expected >= 0"), std::string::npos);
+  EXPECT_NE(error_of("train: {freeze_pose_from_step: -5}\n").find("train.freeze_pose_from_step"), std::string::npos);
+}
+
+TEST(Config, DisparityStartAndNormalisationAreChecked) {
+  const auto c = parse_config("model: {disp_init: 1.0}\nloss: {disp_norm: 1.0}\n", "t.yaml");
+  EXPECT_DOUBLE_EQ(c.dispnet_options().initial_disparity, 1.0);
+  EXPECT_DOUBLE_EQ(c.loss_options().disp_norm, 1.0);
+  EXPECT_NE(error_of("model: {disp_init: 12}\n").find("model.disp_init"), std::string::npos);
+  EXPECT_NE(error_of("model: {disp_init: 0.005}\n").find("a disparity in (0.01, 10.01)"), std::string::npos);
+  EXPECT_NE(error_of("loss: {disp_norm: -1}\n").find("loss.disp_norm"), std::string::npos);
+}
+
+TEST(Config, ResolvedYamlRoundTrips) {
+  auto c = load_config(configs() + "kitti_depth.yaml", {"optim.lr=3.3e-5", "loss.ssim_weight=0.85"});
+  const auto yaml = to_yaml(c);
+  const auto back = parse_config(yaml, "resolved.yaml");
+  EXPECT_EQ(to_yaml(back), yaml);
+  EXPECT_DOUBLE_EQ(back.optim.lr, 3.3e-5);
+  EXPECT_NE(yaml.find("lr: 3.3e-05"), std::string::npos) << yaml;
+}
+
+}  // namespace
+}  // namespace sfm

@@ -1,0 +1,213 @@
+#include "sfmlearner/core/checkpoint.h"
+#include "sfmlearner/train/trainer.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include "sfmlearner/core/error.h"
+#include "tests/synthetic_snippets.h"
+#include "tests/test_util.h"
+
+namespace sfm {
+namespace {
+
+using sfm::testing::TempDir;
+
+Config tiny_config(const std::filesystem::path& data, const std::filesystem::path& out, int64_t steps) {
+  return parse_config(
+      "data: {root: " + data.string() + ", height: 32, width: 64, num_workers: 1, prefetch: 2, flip: true}\n"
+      "model: {width: 0.125}\n"
+      "loss: {automask: true}\n"  // draws noise from the global generator: resume must restore it
+      "optim: {batch_size: 2, lr: 0.001}\n"
+      "train: {steps: " + std::to_string(steps) + ", device: cpu, out_dir: " + out.string() +
+          ", log_every: 2, image_every: 3, val_every: 3, checkpoint_every: 3, keep_last: 2}\n",
+      "tiny.yaml");
+}
+
+std::vector<torch::Tensor> load_params(const std::string& ckpt) {
+  auto cfg = checkpoint_config(ckpt);
+  Trainer t(cfg, torch::kCPU);
+  t.load_checkpoint(ckpt);
+  std::vector<torch::Tensor> out;
+  for (auto& p : t.parameters()) out.push_back(p.detach().clone());
+  return out;
+}
+
+// The first batch (2 snippets) of the 3-frame 32 x 64 snippets in dir/data.
+Batch first_batch(const std::filesystem::path& dir) {
+  SnippetDataset ds((dir / "data").string(), "train", 3, 32, 64, Augmentation{});
+  LoaderOptions lo;
+  lo.batch_size = 2;
+  lo.num_workers = 0;
+  Loader loader(ds, lo);
+  return loader.next();
+}
+
+TEST(Trainer, ResumedRunIsBitwiseIdenticalToAnUninterruptedOne) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 12, 3, 32, 64);
+  TrainRunOptions quiet;
+  quiet.progress = false;
+  run_training(tiny_config(dir / "data", dir / "straight", 7), quiet);
+  // Interrupted: stop after 3 steps (a checkpoint at 3), then resume to 7.
+  run_training(tiny_config(dir / "data", dir / "resumed", 3), quiet);
+  TrainRunOptions resume = quiet;
+  resume.resume = true;
+  const auto s = run_training(tiny_config(dir / "data", dir / "resumed", 7), resume);
+  EXPECT_EQ(s.start_step, 3);
+  EXPECT_EQ(s.end_step, 7);
+  const auto a = load_params((dir / "straight" / "ckpt_00000007.pt").string());
+  const auto b = load_params((dir / "resumed" / "ckpt_00000007.pt").string());
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i])) << "parameter " << i;
+  // keep_last: 2 periodic checkpoints (6 and 7), plus best.pt.
+  EXPECT_FALSE(std::filesystem::exists(dir / "straight" / "ckpt_00000003.pt"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "straight" / "ckpt_00000006.pt"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "straight" / "best.pt"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "straight" / "config.yaml"));
+  // Each step is logged once: the resumed log is the straight run's plus the
+  // interrupted run's final row (step 3), nothing from after its checkpoint.
+  auto read = [](const std::filesystem::path& p) {
+    std::ifstream in(p);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  auto steps = [&](const std::filesystem::path& p) {
+    std::string col;
+    std::istringstream in(read(p));
+    std::string line;
+    while (std::getline(in, line)) col += line.substr(0, line.find(',')) + " ";
+    return col;
+  };
+  // Step 1 has its own row (the curves start at the untrained networks).
+  EXPECT_EQ(steps(dir / "resumed" / "metrics.csv"), "step 1 2 3 4 6 7 ");
+  EXPECT_EQ(steps(dir / "straight" / "metrics.csv"), "step 1 2 4 6 7 ");
+}
+
+TEST(Trainer, NanLossStopsNamingTheStepAndTermAndKeepsTheCheckpoint) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
+  const auto cfg = tiny_config(dir / "data", dir / "run", 5);
+  Trainer t(cfg, torch::kCPU);
+  auto batch = first_batch(dir.path());
+  t.train_step(batch);
+  const std::string ckpt = (dir / "good.pt").string();
+  t.save_checkpoint(ckpt);
+  batch.target[0][0][3][3] = std::numeric_limits<float>::quiet_NaN();
+  try {
+    t.train_step(batch);
+    FAIL() << "expected a NaN error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("step 2: loss term 'photometric' is NaN"), std::string::npos) << e.what();
+  }
+  Trainer again(cfg, torch::kCPU);
+  EXPECT_NO_THROW(again.load_checkpoint(ckpt));
+  EXPECT_EQ(again.step(), 1);
+}
+
+TEST(Trainer, AutomaskingStartsAtItsStep) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
+  const auto batch = first_batch(dir.path());
+  // The photometric term of three steps on one batch, each run from the same seed.
+  auto losses = [&](const std::string& loss) {
+    auto cfg = tiny_config(dir / "data", dir / "run", 3);
+    cfg = parse_config(to_yaml(cfg), "t.yaml", {"model.explainability=false", "loss.automask=" + std::string(loss == "off" ? "false" : "true"),
+                                                 "loss.automask_from_step=" + std::string(loss == "from2" ? "2" : "0")});
+    Trainer t(cfg, torch::kCPU);
+    std::vector<double> out;
+    for (int i = 0; i < 3; ++i) out.push_back(t.train_step(batch).terms.photometric.item<double>());
+    return out;
+  };
+  const auto off = losses("off"), on = losses("on"), from2 = losses("from2");
+  EXPECT_NE(on[0], off[0]);  // automasking changes the term, so the equalities below say something
+  EXPECT_EQ(from2[0], off[0]);
+  EXPECT_EQ(from2[1], off[1]);
+  EXPECT_NE(from2[2], off[2]);  // the third step (step index 2) is masked
+}
+
+TEST(Trainer, FrozenPoseNetStopsLearningAndDispNetGoesOn) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
+  const auto batch = first_batch(dir.path());
+  auto cfg = tiny_config(dir / "data", dir / "run", 4);
+  cfg = parse_config(to_yaml(cfg), "t.yaml", {"train.freeze_pose_from_step=2"});
+  Trainer t(cfg, torch::kCPU);
+  auto snapshot = [](torch::nn::Module& m) {
+    std::vector<torch::Tensor> out;
+    for (auto& p : m.parameters()) out.push_back(p.detach().clone());
+    return out;
+  };
+  auto same = [](const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+    for (size_t i = 0; i < a.size(); ++i)
+      if (!torch::equal(a[i], b[i])) return false;
+    return true;
+  };
+  const auto pose0 = snapshot(*t.pose_net());
+  t.train_step(batch);
+  t.train_step(batch);
+  const auto pose2 = snapshot(*t.pose_net()), disp2 = snapshot(*t.disp_net());
+  EXPECT_FALSE(same(pose0, pose2));  // steps 1 and 2 train PoseExpNet
+  t.train_step(batch);
+  t.train_step(batch);
+  EXPECT_TRUE(same(pose2, snapshot(*t.pose_net())));  // frozen from step index 2, momentum included
+  EXPECT_FALSE(same(disp2, snapshot(*t.disp_net())));
+}
+
+TEST(Trainer, CheckpointErrorsNameTheFile) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
+  auto cfg = tiny_config(dir / "data", dir / "run", 5);
+  Trainer t(cfg, torch::kCPU);
+  std::ofstream(dir / "bad.pt") << "garbage";
+  try {
+    t.load_checkpoint((dir / "bad.pt").string());
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.pt: not a readable sfmlearner checkpoint"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(t.load_checkpoint((dir / "absent.pt").string()), Error);
+  // A checkpoint of a wider network does not load into this one.
+  cfg.model.width = 0.25;
+  Trainer wide(cfg, torch::kCPU);
+  wide.save_checkpoint((dir / "wide.pt").string());
+  try {
+    t.load_checkpoint((dir / "wide.pt").string());
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("do not match the config"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(checkpoint_config((dir / "wide.pt").string()).model.width, 0.25);
+}
+
+TEST(Trainer, InitCheckpointLoadsWeightsButNotTheStep) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
+  auto cfg = tiny_config(dir / "data", dir / "run", 5);
+  Trainer a(cfg, torch::kCPU);
+  for (auto& p : a.parameters()) p.detach().add_(0.5);
+  a.save_checkpoint((dir / "a.pt").string());
+  cfg.train.init_checkpoint = (dir / "a.pt").string();
+  cfg.train.seed = 99;
+  Trainer b(cfg, torch::kCPU);
+  EXPECT_EQ(b.step(), 0);
+  const auto pa = a.parameters(), pb = b.parameters();
+  for (size_t i = 0; i < pa.size(); ++i) EXPECT_TRUE(torch::equal(pa[i], pb[i]));
+}
+
+TEST(Trainer, LearningRateSchedules) {
+  OptimConfig o;
+  o.lr = 1e-3;
+  EXPECT_DOUBLE_EQ(scheduled_lr(o, 100, 50), 1e-3);
+  o.schedule = "step";
+  o.step_size = 10;
+  o.gamma = 0.5;
+  EXPECT_DOUBLE_EQ(scheduled_lr(o, 100, 9), 1e-3);
+  EXPECT_DOUBLE_EQ(scheduled_lr(o, 100, 25), 2.5e-4);
+  o.schedule = "cosine";
+  EXPECT_DOUBLE_EQ(scheduled_lr(o, 100, 0), 1e-3);
+  EXPECT_NEAR(scheduled_lr(o, 100, 50), 5e-4, 1e-15);
+}
+
+}  // namespace
+}  // namespace sfm
