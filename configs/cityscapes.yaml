@@ -7,7 +7,7 @@ data:
   width: 416
   random_scale_crop: true
 model:
-  width: 1.0
+  width_mult: 1.0
   explainability: true
 loss:
   smooth_weight: 0.5

@@ -11,7 +11,7 @@ data:
   width: 416
   random_scale_crop: true
 model:
-  width: 1.0
+  width_mult: 1.0
   batch_norm: false
   explainability: true
 loss:

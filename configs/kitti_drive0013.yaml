@@ -13,7 +13,7 @@ data:
   num_workers: 1
   random_scale_crop: true
 model:
-  width: 1.0
+  width_mult: 1.0
   explainability: true
 loss:
   smooth_weight: 0.5

@@ -8,7 +8,7 @@ data:
   prefetch: 2
   random_scale_crop: true
 model:
-  width: 0.25
+  width_mult: 0.25
   explainability: true
 loss:
   smooth_weight: 0.5

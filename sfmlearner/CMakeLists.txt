@@ -26,7 +26,7 @@ endfunction()
 sfm_stage(sfm_core
   SOURCES core/checkpoint.cc core/config.cc core/error.cc core/fault.cc core/parallel.cc core/text_io.cc
   PUBLIC sfm_geometry sfm_models sfm_losses
-  PRIVATE yaml-cpp)
+  PRIVATE yaml-cpp spdlog::spdlog)
 sfm_stage(sfm_io
   SOURCES io/image_io.cc io/kitti.cc io/npy.cc io/tensorboard.cc io/visualize.cc
   PUBLIC sfm_core ${OpenCV_LIBS} Eigen3::Eigen)

@@ -90,7 +90,7 @@ torch::serialize::InputArchive open_checkpoint(const std::string& path) {
 void read_network_weights(torch::serialize::InputArchive& root, const std::string& path, models::DispNet& disp_net,
                           models::PoseExpNet& pose_net) {
   const std::string mismatch =
-      "the networks in this checkpoint do not match the config (model.width, model.pose_width, data.seq_length, "
+      "the networks in this checkpoint do not match the config (model.width_mult, model.pose_width_mult, data.seq_length, "
       "model.batch_norm, model.pose_batch_norm, model.explainability)";
   const auto shapes = [&] {
     std::vector<std::vector<int64_t>> s;

@@ -1,5 +1,6 @@
 #include "sfmlearner/core/config.h"
 
+#include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
 
 #include <charconv>
@@ -34,8 +35,11 @@ void visit(Config& c, Visitor& v) {
     v.field("on_bad_sample", c.data.on_bad_sample);
   });
   v.section("model", [&] {
-    v.field("width", c.model.width);
-    v.field("pose_width", c.model.pose_width);
+    v.field("width_mult", c.model.width_mult);
+    v.field("pose_width_mult", c.model.pose_width_mult);
+    // data.width is pixels; the channel multipliers had the same name before.
+    v.renamed("width", "width_mult", c.model.width_mult);
+    v.renamed("pose_width", "pose_width_mult", c.model.pose_width_mult);
     v.field("batch_norm", c.model.batch_norm);
     v.field("pose_batch_norm", c.model.pose_batch_norm);
     v.field("disp_init", c.model.disp_init);
@@ -153,6 +157,20 @@ class Reader {
     }
   }
 
+  // A key's old name: read with a warning; both names at once are an error.
+  template <class T>
+  void renamed(const std::string& old_name, const std::string& new_name, T& value) {
+    if (!node_[old_name]) {
+      seen_.insert(old_name);
+      return;
+    }
+    if (node_[new_name]) {
+      fail_key(prefix_ + "." + old_name, "is the old name of " + prefix_ + "." + new_name + ": give one of them");
+    }
+    field(old_name, value);
+    spdlog::warn("{}: key '{}.{}' is deprecated: call it {}.{}", origin_, prefix_, old_name, prefix_, new_name);
+  }
+
   void finish() {
     for (const auto& kv : node_) {
       const auto key = kv.first.as<std::string>();
@@ -187,6 +205,8 @@ class Writer {
       out_ << YAML::Key << name << YAML::Value << value;
     }
   }
+  template <class T>
+  void renamed(const std::string&, const std::string&, T&) {}  // written under the new name only
   YAML::Emitter& out() { return out_; }
 
  private:
@@ -244,9 +264,10 @@ void Config::validate(const std::string& o) const {
   require(data.num_workers >= 0 && data.num_workers <= 64, o, "data.num_workers", data.num_workers, "expected 0..64");
   require(data.prefetch >= 1, o, "data.prefetch", data.prefetch, "expected >= 1");
   require(one_of(data.on_bad_sample, {"fail", "skip"}), o, "data.on_bad_sample", data.on_bad_sample, "expected fail or skip");
-  require(model.width > 0 && model.width <= 4, o, "model.width", model.width, "expected a multiplier in (0, 4]");
-  require(model.pose_width >= 0 && model.pose_width <= 4, o, "model.pose_width", model.pose_width,
-          "expected 0 (model.width) or a multiplier in (0, 4]");
+  require(model.width_mult > 0 && model.width_mult <= 4, o, "model.width_mult", model.width_mult,
+          "expected a multiplier in (0, 4]");
+  require(model.pose_width_mult >= 0 && model.pose_width_mult <= 4, o, "model.pose_width_mult", model.pose_width_mult,
+          "expected 0 (model.width_mult) or a multiplier in (0, 4]");
   require(model.disp_init == 0 || (model.disp_init > 0.01 && model.disp_init < 10.01), o, "model.disp_init",
           model.disp_init, "expected 0 (the reference's zero bias) or a disparity in (0.01, 10.01)");
   require(one_of(model.align, {"resize", "crop"}), o, "model.align", model.align, "expected resize or crop");
@@ -304,7 +325,7 @@ void Config::validate(const std::string& o) const {
 
 models::DispNetOptions Config::dispnet_options() const {
   models::DispNetOptions o;
-  o.width = model.width;
+  o.width = model.width_mult;
   o.initial_disparity = model.disp_init;
   o.batch_norm = model.batch_norm;
   o.align = model.align == "crop" ? models::Align::Crop : models::Align::Resize;
@@ -315,7 +336,7 @@ models::PoseExpNetOptions Config::posexpnet_options() const {
   models::PoseExpNetOptions o;
   o.num_sources = num_sources();
   o.explainability = uses_explainability();
-  o.width = model.pose_width > 0 ? model.pose_width : model.width;
+  o.width = model.pose_width_mult > 0 ? model.pose_width_mult : model.width_mult;
   o.batch_norm = model.batch_norm || model.pose_batch_norm;
   o.align = model.align == "crop" ? models::Align::Crop : models::Align::Resize;
   return o;

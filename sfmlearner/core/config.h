@@ -28,8 +28,8 @@ struct DataConfig {
 };
 
 struct ModelConfig {
-  double width = 1.0;              // channel multiplier; 1.0 = the paper
-  double pose_width = 0;           // PoseExpNet's own multiplier (0: model.width)
+  double width_mult = 1.0;         // channel multiplier; 1.0 = the paper (was model.width)
+  double pose_width_mult = 0;      // PoseExpNet's own multiplier (0: model.width_mult; was model.pose_width)
   double disp_init = 0;            // DispNet's initial disparity (0: the reference's zero bias, 5.01)
   bool batch_norm = false;         // both networks; the reference code uses none
   bool pose_batch_norm = false;    // PoseExpNet alone with batch norm (DispNet as model.batch_norm says)

@@ -143,7 +143,7 @@ BenchResult run_bench(const BenchOptions& given) {
     cfg.data.seq_length = o.seq_length;
     cfg.data.height = o.height;
     cfg.data.width = o.width;
-    cfg.model.width = o.width_mult;
+    cfg.model.width_mult = o.width_mult;
     cfg.loss.exp_weight = o.explainability ? 0.2 : 0.0;
     cfg.optim.batch_size = o.batch;
   }
@@ -153,12 +153,12 @@ BenchResult run_bench(const BenchOptions& given) {
   o.seq_length = cfg.data.seq_length;
   o.height = cfg.data.height;
   o.width = cfg.data.width;
-  o.width_mult = cfg.model.width;
+  o.width_mult = cfg.model.width_mult;
   o.batch = cfg.optim.batch_size;
   o.explainability = cfg.uses_explainability();
   r.setting = std::to_string(o.batch) + " x " + std::to_string(o.seq_length) + "-frame at " +
               std::to_string(o.height) + " x " + std::to_string(o.width) + ", width " + num(o.width_mult) +
-              (cfg.model.pose_width > 0 ? " (pose " + num(cfg.model.pose_width) + ")" : "") +
+              (cfg.model.pose_width_mult > 0 ? " (pose " + num(cfg.model.pose_width_mult) + ")" : "") +
               (o.explainability ? ", explainability" : "") + ", loss " +
               (cfg.loss.ssim_weight > 0 ? "SSIM + L1" : "L1") + (cfg.loss.automask ? " automask" : "") +
               (cfg.loss.min_reprojection ? " min-reprojection" : "") + (cfg.loss.full_res_warp ? " full-res" : "") +
@@ -181,7 +181,7 @@ BenchResult run_bench(const BenchOptions& given) {
   }
   r.train_step_s = median(ts);
   {
-    const double wp = cfg.model.pose_width > 0 ? cfg.model.pose_width : o.width_mult;
+    const double wp = cfg.model.pose_width_mult > 0 ? cfg.model.pose_width_mult : o.width_mult;
     const double forward = o.batch * (dispnet_flops(o.height, o.width, o.width_mult) +
                                       posexpnet_flops(o.height, o.width, wp, o.seq_length - 1, o.explainability));
     r.step_gflop = 3 * forward / 1e9;  // backward: the gradients of inputs and of weights, each about a forward

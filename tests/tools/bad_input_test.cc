@@ -157,7 +157,7 @@ class World {
          "2011_09_26/2011_09_26_drive_0001_sync/image_02/data/0000000003.png\n");
     sfm::testing::write_synthetic_snippets(dir_ / "data", 4, 3, 64, 96, /*val_fraction=*/0.0);
     spit(dir_ / "config.yaml", "data: {root: " + p("data") + ", height: 64, width: 96, num_workers: 0}\n"
-                               "model: {width: 0.25}\n"
+                               "model: {width_mult: 0.25}\n"
                                "optim: {batch_size: 4}\n"
                                "train: {steps: 1, device: cpu, log_every: 1, val_every: 0, checkpoint_every: 1, "
                                "image_every: 0}\n");
@@ -428,7 +428,7 @@ TEST(BadInput, Configs) {
        kTrain, "loss.ssim_weight"},
       {"YAML config", cfg, edit("NaN", [](std::string s) { return s + "loss: {smooth_weight: .nan}\n"; }), kTrain,
        "loss.smooth_weight"},
-      {"YAML config", cfg, edit("a duplicate section", [](std::string s) { return s + "model: {width: 0.5}\n"; }),
+      {"YAML config", cfg, edit("a duplicate section", [](std::string s) { return s + "model: {width_mult: 0.5}\n"; }),
        kTrain, "key 'model' appears twice"},
       {"--set", cfg, {"unknown key", [](const fs::path&) {}}, kTrain + " --set optim.learning_rate=1", "optim.learning_rate",
        "optim.learning_rate"},
@@ -458,7 +458,7 @@ TEST(BadInput, CheckpointsAndModels) {
       {"checkpoint, train --resume-from", ckpt, copy_of(depth, "an exported model"), resume,
        "not an sfmlearner checkpoint"},
       {"checkpoint, train --resume-from", ckpt, {"another network width", [](const fs::path&) {}},
-       resume + " --set model.width=0.5", "do not match the config"},
+       resume + " --set model.width_mult=0.5", "do not match the config"},
       {"checkpoint, export", ckpt, truncated(0.9), exp, "not a readable sfmlearner checkpoint"},
       {"checkpoint, eval-depth", ckpt, garbage(), kEvalDepth, "neither an exported model"},
       {"TorchScript model, infer depth", depth, missing(), infer, "model file not found"},

@@ -47,7 +47,7 @@ TEST(Cli, BenchTimesAConfigsSettingAndProfilesItsStep) {
   sfm::testing::TempDir dir;
   const auto cfg = (dir / "tiny.yaml").string();
   std::ofstream(cfg) << "data: {height: 32, width: 64, seq_length: 3}\n"
-                        "model: {width: 0.125, explainability: false}\n"
+                        "model: {width_mult: 0.125, explainability: false}\n"
                         "loss: {ssim_weight: 0.85, automask: true}\n"
                         "optim: {batch_size: 2}\n";
   const auto r = run_cli("--threads 1 bench --config " + cfg + " --steps 1 --profile --profile-top 5 --json");

@@ -22,7 +22,7 @@ std::string config(const TempDir& dir, int batch, int steps, const std::string& 
   const auto path = dir / ("config_b" + std::to_string(batch) + ".yaml");
   std::ofstream(path) << "data: {root: " << (dir / "data").string()
                       << ", height: 64, width: 192, num_workers: 0, random_scale_crop: false}\n"
-                         "model: {width: 0.25}\n"
+                         "model: {width_mult: 0.25}\n"
                          "optim: {batch_size: "
                       << batch << ", lr: 0.0002}\n"
                       << "train: {steps: " << steps

@@ -44,7 +44,7 @@ class ExportInfer : public ::testing::Test {
     const auto cfg = *dir_ / "config.yaml";
     std::ofstream(cfg) << "data: {root: " << (*dir_ / "data").string()
                        << ", seq_length: 5, height: 64, width: 192, num_workers: 0}\n"
-                          "model: {width: 0.25, explainability: true}\n"
+                          "model: {width_mult: 0.25, explainability: true}\n"
                           "optim: {batch_size: 2, lr: 0.001}\n"
                           "train: {steps: 6, device: cpu, log_every: 3, val_every: 0, checkpoint_every: 6, "
                           "image_every: 0}\n";
@@ -264,7 +264,7 @@ TEST(ExportFineTuned, QuaternionModelWhoseParentMovedExportsAndDecodesAsTrained)
     const auto path = dir / (name + ".yaml");
     std::ofstream(path) << "data: {root: " << (dir / "data").string()
                         << ", seq_length: 3, height: 64, width: 192, num_workers: 0}\n"
-                           "model: {width: 0.25, rotation: quaternion}\n"
+                           "model: {width_mult: 0.25, rotation: quaternion}\n"
                            "optim: {batch_size: 2, lr: 0.001}\n"
                            "train: {steps: 2, device: cpu, log_every: 1, val_every: 0, checkpoint_every: 2, "
                            "image_every: 0"

@@ -32,7 +32,7 @@ TEST(Install, AConsumerProjectFindsLinksAndRuns) {
   sfm::testing::write_synthetic_snippets(dir / "data", 8, 3, 64, 192);
   std::ofstream(dir / "config.yaml") << "data: {root: " << (dir / "data").string()
                                      << ", height: 64, width: 192, num_workers: 0}\n"
-                                        "model: {width: 0.25}\noptim: {batch_size: 2}\n"
+                                        "model: {width_mult: 0.25}\noptim: {batch_size: 2}\n"
                                         "train: {steps: 2, device: cpu, val_every: 0, checkpoint_every: 2, "
                                         "image_every: 0}\n";
   const std::string exe = (prefix / "bin" / "sfmlearner").string();

@@ -65,7 +65,7 @@ class TrainInterrupt : public ::testing::Test {
     sfm::testing::write_synthetic_snippets(*dir_ / "data", 10, 3, 32, 64, /*val_fraction=*/0.2);
     std::ofstream(*dir_ / "config.yaml")
         << "data: {root: " << (*dir_ / "data").string() << ", height: 32, width: 64, num_workers: 1}\n"
-        << "model: {width: 0.25}\n"
+        << "model: {width_mult: 0.25}\n"
         << "loss: {automask: true}\n"  // draws noise from the generator: resume must restore it
         << "optim: {batch_size: 2}\n"
         << "train: {steps: 8, device: cpu, log_every: 1, val_every: 3, checkpoint_every: 2, keep_last: 2, "
@@ -302,12 +302,12 @@ TEST(ReadOnlyOutput, EveryWriterSaysSoBeforeDoingTheWork) {
   SFM_REQUIRE_MOUNT(disk);
   sfm::testing::write_synthetic_snippets(dir / "data", 4, 3, 32, 64, 0.0);
   std::ofstream(dir / "config.yaml") << "data: {root: " << (dir / "data").string()
-                                      << ", height: 32, width: 64}\nmodel: {width: 0.25}\noptim: {batch_size: 2}\n"
+                                      << ", height: 32, width: 64}\nmodel: {width_mult: 0.25}\noptim: {batch_size: 2}\n"
                                          "train: {steps: 1000000, device: cpu}\n";
   const std::string ro = (dir / "ro" / "out").string();
   // A checkpoint and an odometry sequence to evaluate.
   std::ofstream(dir / "one.yaml") << "data: {root: " << (dir / "data").string()
-                                   << ", height: 32, width: 64}\nmodel: {width: 0.25}\noptim: {batch_size: 2}\n"
+                                   << ", height: 32, width: 64}\nmodel: {width_mult: 0.25}\noptim: {batch_size: 2}\n"
                                       "train: {steps: 1, device: cpu, val_every: 0}\n";
   ASSERT_EQ(run_cli("train --no-progress --config " + (dir / "one.yaml").string() + " --out " + (dir / "run").string())
                 .exit_code,

@@ -43,7 +43,7 @@ TEST(TrainCli, PhotometricLossFallsWithinAFewHundredSteps) {
   sfm::testing::write_synthetic_snippets(dir / "data", 40, 3, 64, 208);
   const auto cfg = write_config(dir, "data: {root: " + (dir / "data").string() +
                                          ", height: 64, width: 208, num_workers: 1}\n"
-                                         "model: {width: 0.25}\n"
+                                         "model: {width_mult: 0.25}\n"
                                          "loss: {exp_weight: 0}\n"
                                          "optim: {batch_size: 4, lr: 0.001}\n"
                                          "train: {steps: 250, device: cpu, log_every: 25, val_every: 125, "
@@ -76,7 +76,7 @@ TEST(TrainCli, ResumeThroughTheCommandLineIsBitExact) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 10, 3, 32, 64);
   const auto cfg = write_config(dir, "data: {root: " + (dir / "data").string() + ", height: 32, width: 64}\n"
-                                         "model: {width: 0.125}\n"
+                                         "model: {width_mult: 0.125}\n"
                                          "optim: {batch_size: 2}\n"
                                          "train: {steps: 8, device: cpu, log_every: 2, checkpoint_every: 4}\n");
   ASSERT_EQ(run_cli("train --config " + cfg + " --out " + (dir / "a").string()).exit_code, 0);
@@ -136,7 +136,7 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
   std::ofstream(dir / "train.txt") << frames({0, 4, 8, 11});
   const auto cfg = write_config(
       dir, "data: {root: " + (dir / "data").string() + ", seq_length: 5, height: 64, width: 208, num_workers: 0}\n"
-           "model: {width: 0.25}\nloss: {exp_weight: 0}\noptim: {batch_size: 2}\n"
+           "model: {width_mult: 0.25}\nloss: {exp_weight: 0}\noptim: {batch_size: 2}\n"
            "train: {steps: 6, device: cpu, log_every: 2, checkpoint_every: 3, val_every: 0, image_every: 0}\n"
            "eval: {every: 2, kitti_dir: " + (dir / "raw").string() + ", test_files: " + (dir / "test.txt").string() +
            ", train_files: " + (dir / "train.txt").string() + ", odometry_dir: " + (dir / "odom").string() +
@@ -230,7 +230,7 @@ TEST(TrainCli, OneCorruptImageFailsFastByDefaultAndIsSkippedAndCountedOnRequest)
   std::ofstream(bad, std::ios::trunc) << "\xff\xd8 cut off";
   const auto cfg = write_config(dir, "data: {root: " + (dir / "data").string() +
                                          ", height: 32, width: 64, num_workers: 1}\n"
-                                         "model: {width: 0.25}\noptim: {batch_size: 2}\n"
+                                         "model: {width_mult: 0.25}\noptim: {batch_size: 2}\n"
                                          "train: {steps: 8, device: cpu, val_every: 0, checkpoint_every: 8}\n");
   // Fail fast: the first batch holding it stops the run, naming the file.
   auto r = run_cli("train --no-progress --config " + cfg + " --out " + (dir / "strict").string());
@@ -280,7 +280,7 @@ TEST(TrainCli, PoseOracleTrainsWithTheTrueMotionFromThePreparedSnippets) {
   EXPECT_NEAR(rows[0][3], 0.0, 1e-9);
 
   const std::string base = "data: {root: " + (dir / "data").string() +
-                           ", height: 64, width: 208, num_workers: 0}\nmodel: {width: 0.25}\nloss: {exp_weight: 0}\n"
+                           ", height: 64, width: 208, num_workers: 0}\nmodel: {width_mult: 0.25}\nloss: {exp_weight: 0}\n"
                            "optim: {batch_size: 2}\ntrain: {steps: 2, device: cpu, log_every: 1, val_every: 0, "
                            "image_every: 0, checkpoint_every: 2";
   auto trans_mean_at_step_1 = [&](const std::string& out) {
@@ -304,7 +304,7 @@ TEST(TrainCli, PoseOracleTrainsWithTheTrueMotionFromThePreparedSnippets) {
   // Snippets without true poses: a one-line error that says where they come from.
   sfm::testing::write_synthetic_snippets(dir / "plain", 6, 3, 64, 208);
   const auto cfg = write_config(dir, "data: {root: " + (dir / "plain").string() +
-                                         ", height: 64, width: 208, num_workers: 0}\nmodel: {width: 0.25}\n"
+                                         ", height: 64, width: 208, num_workers: 0}\nmodel: {width_mult: 0.25}\n"
                                          "train: {steps: 2, device: cpu, oracle: pose}\n");
   const auto bad = run_cli("train --config " + cfg + " --out " + (dir / "bad").string() + " --no-progress");
   EXPECT_EQ(bad.exit_code, 1);

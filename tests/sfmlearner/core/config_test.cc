@@ -32,7 +32,7 @@ TEST(Config, PublishedDepthSettingHasThePapersValues) {
   EXPECT_DOUBLE_EQ(c.optim.beta1, 0.9);
   EXPECT_DOUBLE_EQ(c.optim.beta2, 0.999);
   EXPECT_EQ(c.optim.batch_size, 4);
-  EXPECT_EQ(c.model.width, 1.0);
+  EXPECT_EQ(c.model.width_mult, 1.0);
   EXPECT_TRUE(c.uses_explainability());
   EXPECT_EQ(load_config(configs() + "kitti_pose.yaml").data.seq_length, 5);
   EXPECT_EQ(load_config(configs() + "cityscapes_kitti_finetune.yaml").train.init_checkpoint, "runs/cityscapes/best.pt");
@@ -67,7 +67,7 @@ TEST(Config, UnknownKeysWrongTypesAndRangesNameTheKeyPath) {
             std::string::npos);
   EXPECT_NE(error_of("eval:\n  test_files: t.txt\n").find("key 'eval.kitti_dir'"), std::string::npos);
   EXPECT_NE(error_of("eval:\n  evry: 5\n").find("key 'eval.evry': unknown key"), std::string::npos);
-  EXPECT_NE(error_of("model:\n  pose_width: -1\n").find("key 'model.pose_width'"), std::string::npos);
+  EXPECT_NE(error_of("model:\n  pose_width_mult: -1\n").find("key 'model.pose_width_mult'"), std::string::npos);
   EXPECT_NE(error_of("data: [1, 2]\n").find("key 'data': expected a mapping"), std::string::npos);
   EXPECT_NE(error_of("data:\n  root: [a]\n").find("key 'data.root': expected a string"), std::string::npos);
   EXPECT_NE(error_of("data:\n  root: a\n  : b\n  x: [\n").find("test.yaml:"), std::string::npos);
@@ -112,6 +112,21 @@ TEST(Config, DisparityStartAndNormalisationAreChecked) {
   EXPECT_NE(error_of("model: {disp_init: 12}\n").find("model.disp_init"), std::string::npos);
   EXPECT_NE(error_of("model: {disp_init: 0.005}\n").find("a disparity in (0.01, 10.01)"), std::string::npos);
   EXPECT_NE(error_of("loss: {disp_norm: -1}\n").find("loss.disp_norm"), std::string::npos);
+}
+
+// model.width was the channel multiplier's old name (data.width is pixels):
+// still read, with a warning, and written under the new name.
+TEST(Config, TheMultipliersOldNamesAreReadAndWrittenAsWidthMult) {
+  const auto c = parse_config("model: {width: 0.5, pose_width: 0.75}\n", "old.yaml");
+  EXPECT_EQ(c.model.width_mult, 0.5);
+  EXPECT_EQ(c.model.pose_width_mult, 0.75);
+  const auto yaml = to_yaml(c);
+  EXPECT_NE(yaml.find("width_mult: 0.5"), std::string::npos) << yaml;
+  EXPECT_EQ(yaml.find("  width: 0.5"), std::string::npos) << yaml;
+  EXPECT_EQ(parse_config("", "t.yaml", {"model.width=0.125"}).model.width_mult, 0.125);
+  EXPECT_NE(error_of("model: {width: 0.5, width_mult: 0.25}\n")
+                .find("key 'model.width': is the old name of model.width_mult: give one of them"),
+            std::string::npos);
 }
 
 TEST(Config, ResolvedYamlRoundTrips) {

@@ -17,7 +17,7 @@ using sfm::testing::TempDir;
 Config tiny_config(const std::filesystem::path& data, const std::filesystem::path& out, int64_t steps) {
   return parse_config(
       "data: {root: " + data.string() + ", height: 32, width: 64, num_workers: 1, prefetch: 2, flip: true}\n"
-      "model: {width: 0.125}\n"
+      "model: {width_mult: 0.125}\n"
       "loss: {automask: true}\n"  // draws noise from the global generator: resume must restore it
       "optim: {batch_size: 2, lr: 0.001}\n"
       "train: {steps: " + std::to_string(steps) + ", device: cpu, out_dir: " + out.string() +
@@ -168,7 +168,7 @@ TEST(Trainer, CheckpointErrorsNameTheFile) {
   }
   EXPECT_THROW(t.load_checkpoint((dir / "absent.pt").string()), Error);
   // A checkpoint of a wider network does not load into this one.
-  cfg.model.width = 0.25;
+  cfg.model.width_mult = 0.25;
   Trainer wide(cfg, torch::kCPU);
   wide.save_checkpoint((dir / "wide.pt").string());
   try {
@@ -177,7 +177,7 @@ TEST(Trainer, CheckpointErrorsNameTheFile) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("do not match the config"), std::string::npos) << e.what();
   }
-  EXPECT_EQ(checkpoint_config((dir / "wide.pt").string()).model.width, 0.25);
+  EXPECT_EQ(checkpoint_config((dir / "wide.pt").string()).model.width_mult, 0.25);
 }
 
 TEST(Trainer, InitCheckpointLoadsWeightsButNotTheStep) {
