@@ -41,12 +41,8 @@ void add_train_command(CLI::App& app) {
     opts.progress = !a->no_progress;
     // One rank of a data-parallel job when RANK / WORLD_SIZE are set (torchrun, `sfmlearner launch`).
     opts.dist = dist_env_from_environment();
-    opts.rank = opts.dist.rank;
-    opts.world_size = opts.dist.world_size;
-    opts.is_main_rank = opts.rank == 0;
-    opts.progress = opts.progress && opts.is_main_rank;
     const auto s = run_training(config, opts);
-    if (!opts.is_main_rank) return;
+    if (!opts.is_main_rank()) return;
     std::printf("trained steps %lld..%lld in %.1f s; photometric loss %.5f -> %.5f; outputs in %s\n",
                 static_cast<long long>(s.start_step), static_cast<long long>(s.end_step), s.seconds,
                 s.first_photometric, s.last_photometric, config.train.out_dir.c_str());

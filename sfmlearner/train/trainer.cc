@@ -547,7 +547,7 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
   const torch::Device device = resolve_device(config.train.device);
   const fs::path out = config.train.out_dir;
   if (config.data.root.empty()) throw Error("data.root is empty: set it in the config or with --set data.root=DIR");
-  if (options.is_main_rank) {
+  if (options.is_main_rank()) {
     ensure_writable_folder(out.string());
     if (const int n = remove_stale_temporaries(out.string(), /*recursive=*/false)) {
       spdlog::info("removed {} half-written file(s) an interrupted run left in {}", n, out.string());
@@ -577,10 +577,8 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
   // step; each rank reads its shard of every epoch (the loader), so ranks x
   // batch_size snippets make one global batch.
   std::unique_ptr<ProcessGroup> group;
-  if (options.world_size > 1) {
-    DistEnv env = options.dist;
-    env.rank = options.rank;
-    env.world_size = options.world_size;
+  if (options.dist.distributed()) {
+    const DistEnv& env = options.dist;
     group = std::make_unique<ProcessGroup>(
         env, device, config.train.dist_backend,
         std::chrono::milliseconds(static_cast<int64_t>(config.train.dist_timeout_s * 1000)));
@@ -590,8 +588,8 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
     for (auto& b : trainer.pose_net()->buffers()) state.push_back(b);
     group->broadcast(state);
     trainer.gradient_hook = [g = group.get()](std::vector<torch::Tensor>& grads) { g->allreduce_mean(grads); };
-    if (options.is_main_rank) {
-      spdlog::info("data-parallel: {} ranks over {} ({}:{})", options.world_size, group->backend(), env.master_addr,
+    if (options.is_main_rank()) {
+      spdlog::info("data-parallel: {} ranks over {} ({}:{})", options.dist.world_size, group->backend(), env.master_addr,
                    env.master_port);
     }
   }
@@ -601,8 +599,8 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
   lo.seed = config.train.seed;
   lo.num_workers = config.data.num_workers;
   lo.prefetch = config.data.prefetch;
-  lo.rank = options.rank;
-  lo.world_size = options.world_size;
+  lo.rank = options.dist.rank;
+  lo.world_size = options.dist.world_size;
   lo.skip_bad_samples = config.data.on_bad_sample == "skip";
   Loader loader(train_set, lo);
   loader.seek(trainer.step());
@@ -613,20 +611,20 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
   hooks.push_back(std::make_unique<ScheduleHook>());
   // The held-out evaluation runs before the log hook, which logs its numbers at the same step.
   HeldOutHook* heldout = nullptr;
-  if (config.eval.every > 0 && options.is_main_rank) {
+  if (config.eval.every > 0 && options.is_main_rank()) {
     auto h = std::make_unique<HeldOutHook>(/*write_files=*/true);
     heldout = h.get();
     hooks.push_back(std::move(h));
   }
   hooks.push_back(
-      std::make_unique<LogHook>(options.is_main_rank, options.progress && options.is_main_rank, summary, heldout));
-  if (val_set) hooks.push_back(std::make_unique<ValidationHook>(val_set, options.is_main_rank, summary));
-  if (options.is_main_rank) hooks.push_back(std::make_unique<CheckpointHook>());
+      std::make_unique<LogHook>(options.is_main_rank(), options.progress && options.is_main_rank(), summary, heldout));
+  if (val_set) hooks.push_back(std::make_unique<ValidationHook>(val_set, options.is_main_rank(), summary));
+  if (options.is_main_rank()) hooks.push_back(std::make_unique<CheckpointHook>());
 
-  if (options.is_main_rank) {
+  if (options.is_main_rank()) {
     spdlog::info("training {} steps from step {} on {}: {} train snippets, {} validation, batch {} x {} rank(s)",
                  config.train.steps, trainer.step(), device.str(), train_set.size(), val_set ? val_set->size() : 0,
-                 config.optim.batch_size, options.world_size);
+                 config.optim.batch_size, options.dist.world_size);
   }
   for (auto& h : hooks) h->before_train(trainer);
   while (trainer.step() < config.train.steps) {

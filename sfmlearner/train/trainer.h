@@ -95,11 +95,10 @@ double scheduled_lr(const OptimConfig& optim, int64_t steps, int64_t step);
 struct TrainRunOptions {
   bool resume = false;          // continue from the newest checkpoint in train.out_dir
   std::string resume_from;      // or from this file
-  bool progress = true;         // progress bar / lines on stderr
-  bool is_main_rank = true;     // only the main rank writes logs and checkpoints
-  int rank = 0;
-  int world_size = 1;
-  DistEnv dist;                 // MASTER_ADDR / MASTER_PORT when world_size > 1
+  bool progress = true;         // progress bar / lines on stderr (the main rank's only)
+  DistEnv dist;                 // this process's rank of a data-parallel job (default: the only one)
+  // Only the main rank writes logs and checkpoints.
+  bool is_main_rank() const { return dist.rank == 0; }
 };
 
 struct TrainSummary {
