@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "sfmlearner/core/error.h"
+#include "sfmlearner/core/names.h"
 #include "sfmlearner/core/text_io.h"
 
 namespace sfm {
@@ -43,9 +44,9 @@ void visit(Config& c, Visitor& v) {
     v.field("batch_norm", c.model.batch_norm);
     v.field("pose_batch_norm", c.model.pose_batch_norm);
     v.field("disp_init", c.model.disp_init);
-    v.field("align", c.model.align);
+    v.choice("align", c.model.align, kAlignNames);
     v.field("explainability", c.model.explainability);
-    v.field("rotation", c.model.rotation);
+    v.choice("rotation", c.model.rotation, kRotationNames);
   });
   v.section("loss", [&] {
     v.field("num_scales", c.loss.num_scales);
@@ -55,12 +56,12 @@ void visit(Config& c, Visitor& v) {
     v.field("min_reprojection", c.loss.min_reprojection);
     v.field("automask", c.loss.automask);
     v.field("automask_from_step", c.loss.automask_from_step);
-    v.field("smoothness", c.loss.smoothness);
+    v.choice("smoothness", c.loss.smoothness, kSmoothnessNames);
     v.field("smooth_on_depth", c.loss.smooth_on_depth);
     v.field("full_res_warp", c.loss.full_res_warp);
     v.field("validity_mask", c.loss.validity_mask);
     v.field("disp_norm", c.loss.disp_norm);
-    v.field("padding", c.loss.padding);
+    v.choice("padding", c.loss.padding, kPaddingNames);
   });
   v.section("optim", [&] {
     v.field("batch_size", c.optim.batch_size);
@@ -157,6 +158,16 @@ class Reader {
     }
   }
 
+  // An enumerated option: one of the table's names.
+  template <class E, size_t N>
+  void choice(const std::string& name, E& value, const NameTable<E, N>& table) {
+    std::string text = name_of(value, table);
+    field(name, text);
+    const auto v = value_of(text, table);
+    if (!v) fail_key(prefix_ + "." + name, "expected " + names_listed(table) + ", got " + text);
+    value = *v;
+  }
+
   // A key's old name: read with a warning; both names at once are an error.
   template <class T>
   void renamed(const std::string& old_name, const std::string& new_name, T& value) {
@@ -204,6 +215,10 @@ class Writer {
     } else {
       out_ << YAML::Key << name << YAML::Value << value;
     }
+  }
+  template <class E, size_t N>
+  void choice(const std::string& name, E& value, const NameTable<E, N>& table) {
+    out_ << YAML::Key << name << YAML::Value << name_of(value, table);
   }
   template <class T>
   void renamed(const std::string&, const std::string&, T&) {}  // written under the new name only
@@ -270,18 +285,14 @@ void Config::validate(const std::string& o) const {
           "expected 0 (model.width_mult) or a multiplier in (0, 4]");
   require(model.disp_init == 0 || (model.disp_init > 0.01 && model.disp_init < 10.01), o, "model.disp_init",
           model.disp_init, "expected 0 (the reference's zero bias) or a disparity in (0.01, 10.01)");
-  require(one_of(model.align, {"resize", "crop"}), o, "model.align", model.align, "expected resize or crop");
-  require(one_of(model.rotation, {"euler", "quaternion"}), o, "model.rotation", model.rotation, "expected euler or quaternion");
   require(loss.smooth_weight >= 0, o, "loss.smooth_weight", loss.smooth_weight, "expected >= 0");
   require(loss.exp_weight >= 0, o, "loss.exp_weight", loss.exp_weight, "expected >= 0");
   require(loss.ssim_weight >= 0 && loss.ssim_weight <= 1, o, "loss.ssim_weight", loss.ssim_weight, "expected 0..1");
-  require(one_of(loss.smoothness, {"second_order", "edge_aware"}), o, "loss.smoothness", loss.smoothness, "expected second_order or edge_aware");
   require(loss.disp_norm >= 0 && loss.disp_norm <= 10, o, "loss.disp_norm", loss.disp_norm,
           "expected 0 (off) or the mean disparity to warp with, in (0, 10]");
   require(loss.automask_from_step >= 0, o, "loss.automask_from_step", loss.automask_from_step, "expected >= 0");
   require(loss.automask_from_step == 0 || loss.automask, o, "loss.automask_from_step", loss.automask_from_step,
           "expected loss.automask: true (it says when automasking starts)");
-  require(one_of(loss.padding, {"zeros", "border"}), o, "loss.padding", loss.padding, "expected zeros or border");
   require(optim.batch_size >= 1, o, "optim.batch_size", optim.batch_size, "expected >= 1");
   require(optim.lr > 0 && optim.lr < 1, o, "optim.lr", optim.lr, "expected a learning rate in (0, 1)");
   require(optim.beta1 >= 0 && optim.beta1 < 1, o, "optim.beta1", optim.beta1, "expected [0, 1)");
@@ -307,7 +318,7 @@ void Config::validate(const std::string& o) const {
   require(train.freeze_pose_from_step >= 0, o, "train.freeze_pose_from_step", train.freeze_pose_from_step,
           "expected >= 0 (0: never)");
   require(one_of(train.oracle, {"none", "pose"}), o, "train.oracle", train.oracle, "expected none or pose");
-  require(train.oracle == "none" || model.rotation == "euler", o, "train.oracle", train.oracle,
+  require(train.oracle == "none" || model.rotation == geometry::RotationMode::Euler, o, "train.oracle", train.oracle,
           "expected model.rotation: euler (the true motion is given as Euler angles)");
   require(train.oracle_scale > 0, o, "train.oracle_scale", train.oracle_scale, "expected > 0");
   require(eval.every >= 0, o, "eval.every", eval.every, "expected >= 0");
@@ -328,7 +339,7 @@ models::DispNetOptions Config::dispnet_options() const {
   o.width = model.width_mult;
   o.initial_disparity = model.disp_init;
   o.batch_norm = model.batch_norm;
-  o.align = model.align == "crop" ? models::Align::Crop : models::Align::Resize;
+  o.align = model.align;
   return o;
 }
 
@@ -338,26 +349,13 @@ models::PoseExpNetOptions Config::posexpnet_options() const {
   o.explainability = uses_explainability();
   o.width = model.pose_width_mult > 0 ? model.pose_width_mult : model.width_mult;
   o.batch_norm = model.batch_norm || model.pose_batch_norm;
-  o.align = model.align == "crop" ? models::Align::Crop : models::Align::Resize;
+  o.align = model.align;
   return o;
 }
 
 losses::LossOptions Config::loss_options() const {
-  losses::LossOptions o;
-  o.num_scales = loss.num_scales;
-  o.smooth_weight = loss.smooth_weight;
-  o.exp_weight = loss.exp_weight;
-  o.ssim_weight = loss.ssim_weight;
-  o.min_reprojection = loss.min_reprojection;
-  o.automask = loss.automask;
-  o.smoothness = loss.smoothness == "edge_aware" ? losses::Smoothness::EdgeAwareFirstOrder
-                                                 : losses::Smoothness::SecondOrder;
-  o.smooth_on_depth = loss.smooth_on_depth;
-  o.full_res_warp = loss.full_res_warp;
-  o.validity_mask = loss.validity_mask;
-  o.disp_norm = loss.disp_norm;
-  o.padding = loss.padding == "border" ? geometry::Padding::Border : geometry::Padding::Zeros;
-  o.rotation = model.rotation == "quaternion" ? geometry::RotationMode::Quaternion : geometry::RotationMode::Euler;
+  losses::LossOptions o = loss;
+  o.rotation = model.rotation;
   return o;
 }
 

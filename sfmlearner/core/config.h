@@ -33,25 +33,16 @@ struct ModelConfig {
   double disp_init = 0;            // DispNet's initial disparity (0: the reference's zero bias, 5.01)
   bool batch_norm = false;         // both networks; the reference code uses none
   bool pose_batch_norm = false;    // PoseExpNet alone with batch norm (DispNet as model.batch_norm says)
-  std::string align = "resize";    // resize (reference) | crop (PyTorch port)
+  models::Align align = models::Align::Resize;  // resize (reference) | crop (PyTorch port)
   bool explainability = true;      // predict explainability masks (lambda_e > 0 to use them)
-  std::string rotation = "euler";  // euler | quaternion
+  geometry::RotationMode rotation = geometry::RotationMode::Euler;  // euler | quaternion
 };
 
-struct LossConfig {
-  int64_t num_scales = 4;
-  double smooth_weight = 0.5;      // lambda_s (divided by 2^s per scale)
-  double exp_weight = 0.2;         // lambda_e; 0 turns the explainability mask off
-  double ssim_weight = 0.0;        // 0.85 for the SSIM + L1 mix
-  bool min_reprojection = false;
-  bool automask = false;
+// The loss module's own options (losses/loss.h: the fields, their defaults and
+// meaning), and when automasking starts. Its `rotation` is model.rotation's
+// (Config::loss_options() sets it); the YAML loss section does not list it.
+struct LossConfig : losses::LossOptions {
   int64_t automask_from_step = 0;  // automasking starts at this step (0: from the first)
-  std::string smoothness = "second_order";  // second_order | edge_aware
-  bool smooth_on_depth = false;    // PyTorch port: smoothness on depth, /2.3 per scale
-  bool full_res_warp = false;      // monodepth2: warp at full resolution
-  bool validity_mask = false;      // zero the error of out-of-image samples
-  double disp_norm = 0;            // > 0: warp with each disparity scaled to this mean (Wang et al. 2018)
-  std::string padding = "zeros";   // zeros (reference) | border
 };
 
 struct OptimConfig {

@@ -11,6 +11,7 @@
 #include "sfmlearner/core/checkpoint.h"
 #include "sfmlearner/core/config.h"
 #include "sfmlearner/core/error.h"
+#include "sfmlearner/core/names.h"
 #include "sfmlearner/core/text_io.h"
 
 namespace sfm {
@@ -91,7 +92,7 @@ ExportResult export_checkpoint(const std::string& checkpoint, const std::string&
       "sources [B,3N,H,W]: the snippet's frames in time order without its middle frame (the target), "
       "concatenated on channels";
   const bool quaternion = t.rotation == geometry::RotationMode::Quaternion;
-  pm["rotation"] = quaternion ? "quaternion" : "euler";
+  pm["rotation"] = name_of(t.rotation, kRotationNames);
   pm["methods"] = {{"forward(target, sources) -> pose",
                     quaternion ? "[B,N,6] = (tx, ty, tz, qx, qy, qz) of source_from_target (p_source = T p_target), "
                                  "R from the unit quaternion (1, qx, qy, qz) / |(1, qx, qy, qz)|, translation up to "
@@ -145,11 +146,10 @@ ScriptedModel load_exported_model(const std::string& path, const torch::Device& 
     s.width = j.at("width").get<int64_t>();
     s.seq_length = j.at("seq_length").get<int64_t>();
     s.explainability = j.value("explainability", false);
-    const std::string rotation = j.value("rotation", std::string("euler"));
-    if (rotation != "euler" && rotation != "quaternion") {
-      fail(path, "sfmlearner.json: rotation must be euler or quaternion, got " + rotation);
-    }
-    s.rotation = rotation == "quaternion" ? geometry::RotationMode::Quaternion : geometry::RotationMode::Euler;
+    const std::string rotation = j.value("rotation", std::string(name_of(geometry::RotationMode::Euler, kRotationNames)));
+    const auto mode = value_of(rotation, kRotationNames);
+    if (!mode) fail(path, "sfmlearner.json: rotation must be " + names_listed(kRotationNames) + ", got " + rotation);
+    s.rotation = *mode;
   } catch (const json::exception& e) {
     fail(path, std::string("sfmlearner.json is malformed: ") + e.what());
   }

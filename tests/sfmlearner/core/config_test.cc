@@ -129,6 +129,29 @@ TEST(Config, TheMultipliersOldNamesAreReadAndWrittenAsWidthMult) {
             std::string::npos);
 }
 
+// Enumerated options read, write and complain from one name table.
+TEST(Config, EnumeratedOptionsUseTheirNameTables) {
+  const auto c = parse_config("model: {align: crop, rotation: quaternion}\nloss: {smoothness: edge_aware, padding: border}\n",
+                              "t.yaml");
+  EXPECT_EQ(c.model.align, models::Align::Crop);
+  EXPECT_EQ(c.loss_options().rotation, geometry::RotationMode::Quaternion);
+  EXPECT_EQ(c.loss_options().smoothness, losses::Smoothness::EdgeAwareFirstOrder);
+  EXPECT_EQ(c.loss_options().padding, geometry::Padding::Border);
+  const auto back = parse_config(to_yaml(c), "resolved.yaml");
+  EXPECT_EQ(back.model.align, models::Align::Crop);
+  EXPECT_EQ(back.model.rotation, geometry::RotationMode::Quaternion);
+  EXPECT_EQ(to_yaml(back), to_yaml(c));
+  EXPECT_NE(error_of("loss: {smoothness: first_order}\n")
+                .find("key 'loss.smoothness': expected second_order or edge_aware, got first_order"),
+            std::string::npos);
+  EXPECT_NE(error_of("model: {align: pad}\n").find("key 'model.align': expected resize or crop, got pad"),
+            std::string::npos);
+  EXPECT_NE(error_of("", {"loss.padding=reflect"}).find("key 'loss.padding': expected zeros or border, got reflect"),
+            std::string::npos);
+  EXPECT_NE(error_of("model: {rotation: axis_angle}\n").find("expected euler or quaternion, got axis_angle"),
+            std::string::npos);
+}
+
 TEST(Config, ResolvedYamlRoundTrips) {
   auto c = load_config(configs() + "kitti_depth.yaml", {"optim.lr=3.3e-5", "loss.ssim_weight=0.85"});
   const auto yaml = to_yaml(c);
