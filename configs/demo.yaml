@@ -9,6 +9,7 @@ data:
   random_scale_crop: true
 model:
   width_mult: 0.25
+  disp_init: 2.5
   explainability: false
 loss:
   ssim_weight: 0.85

@@ -3,14 +3,16 @@
 experiments, not part of the product; numpy only, so it runs on Debian's
 /usr/bin/python3 without OpenCV or PIL).
 
-  /usr/bin/python3 scripts/depth_range.py DEMO_OUT [IMAGES]
+  /usr/bin/python3 scripts/depth_range.py DEMO_OUT [IMAGES] [--bins]
 
 DEMO_OUT is a `sfmlearner demo --out` folder (eval_depth/predictions.npy and
 per_image.csv, the world's dense ground_truth/depth_02). For the first IMAGES
 test images (8) it fits log(predicted depth) = k log(true depth) + c over the
 pixels with a true depth under 80 m and prints k: 1 is the true range (up to
 the scale that median scaling removes), k < 1 a depth map compressed towards
-its mean, 0 a constant (the mean-depth baseline's shape).
+its mean, 0 a constant (the mean-depth baseline's shape). With --bins it
+also prints abs_rel by true depth (0-5-10-20-40-80 m) after median scaling per
+image, and each bin's share of the pixels and of the error.
 """
 import struct
 import sys
@@ -46,10 +48,14 @@ def read_png(path):
         out[y] = cur; prev = cur
     if depth == 16: return (out[:, 0::2] * 256 + out[:, 1::2]).astype(np.float64)
     return out
-if len(sys.argv) not in (2, 3):
+args = [a for a in sys.argv[1:] if a != "--bins"]
+bins = "--bins" in sys.argv[1:]
+if len(args) not in (1, 2):
     sys.exit(__doc__)
-run = sys.argv[1]
-count = int(sys.argv[2]) if len(sys.argv) == 3 else 8
+run = args[0]
+count = int(args[1]) if len(args) == 2 else 8
+edges = [0, 5, 10, 20, 40, 80]
+bin_pixels = np.zeros(len(edges) - 1); bin_error = np.zeros(len(edges) - 1)
 pred = np.load(f"{run}/eval_depth/predictions.npy")
 lines = [l.split(",")[0] for l in open(f"{run}/eval_depth/per_image.csv").read().splitlines()[1:]]
 rs = []
@@ -65,4 +71,12 @@ for i, l in enumerate(lines[:count]):
     A = np.vstack([np.log(g), np.ones_like(g)]).T
     k = np.linalg.lstsq(A, np.log(q), rcond=None)[0][0]
     rs.append(k)
+    rel = np.abs(q * np.median(g) / np.median(q) - g) / g
+    for b in range(len(edges) - 1):
+        sel = (g >= edges[b]) & (g < edges[b + 1])
+        bin_pixels[b] += sel.sum(); bin_error[b] += rel[sel].sum()
 print("log-log slope of predicted vs true depth per image (1 = the true range, < 1 = compressed):", np.round(rs, 2), "mean", round(float(np.mean(rs)), 3))
+if bins:
+    for b in range(len(edges) - 1):
+        print(f"{edges[b]:3d}-{edges[b+1]:3d} m: {100 * bin_pixels[b] / bin_pixels.sum():5.1f} % of pixels, abs_rel "
+              f"{bin_error[b] / max(bin_pixels[b], 1):.3f}, {100 * bin_error[b] / bin_error.sum():5.1f} % of the error")
