@@ -18,6 +18,15 @@ namespace sfm {
 
 namespace {
 
+// Keys that were renamed: (section, old name, new name). The old name is still
+// read, with a warning; a --set of either name replaces both.
+struct RenamedKey {
+  const char* section;
+  const char* old_name;
+  const char* new_name;
+};
+constexpr RenamedKey kRenamedKeys[] = {{"model", "width", "width_mult"}, {"model", "pose_width", "pose_width_mult"}};
+
 // The one table of keys: both the reader and the writer walk it, so the saved
 // config always lists exactly the keys the reader accepts.
 template <class Visitor>
@@ -38,7 +47,7 @@ void visit(Config& c, Visitor& v) {
   v.section("model", [&] {
     v.field("width_mult", c.model.width_mult);
     v.field("pose_width_mult", c.model.pose_width_mult);
-    // data.width is pixels; the channel multipliers had the same name before.
+    // data.width is pixels; the channel multipliers had the same name before (kRenamedKeys).
     v.renamed("width", "width_mult", c.model.width_mult);
     v.renamed("pose_width", "pose_width_mult", c.model.pose_width_mult);
     v.field("batch_norm", c.model.batch_norm);
@@ -179,7 +188,13 @@ class Reader {
       fail_key(prefix_ + "." + old_name, "is the old name of " + prefix_ + "." + new_name + ": give one of them");
     }
     field(old_name, value);
-    spdlog::warn("{}: key '{}.{}' is deprecated: call it {}.{}", origin_, prefix_, old_name, prefix_, new_name);
+    // A checkpoint's embedded config is what an older version wrote: nothing to fix there.
+    const std::string embedded = kEmbeddedConfigSuffix;
+    const bool is_embedded = origin_.size() >= embedded.size() &&
+                             origin_.compare(origin_.size() - embedded.size(), embedded.size(), embedded) == 0;
+    if (!is_embedded) {
+      spdlog::warn("{}: key '{}.{}' is deprecated: call it {}.{}", origin_, prefix_, old_name, prefix_, new_name);
+    }
   }
 
   void finish() {
@@ -248,6 +263,14 @@ void apply_override(YAML::Node& root, const std::string& origin, const std::stri
     throw Error(origin + ": --set " + path + ": expected section.key (for example optim.lr)");
   }
   if (!root[parts[0]] || root[parts[0]].IsNull()) root[parts[0]] = YAML::Node(YAML::NodeType::Map);
+  for (const auto& r : kRenamedKeys) {
+    // Either name: the override replaces the key under both names (it is set
+    // under the new one), so a file's old name and a --set's new one, or the
+    // other way round, do not count as giving the key twice.
+    if (parts[0] != r.section || (parts[1] != r.old_name && parts[1] != r.new_name)) continue;
+    root[parts[0]].remove(r.old_name);
+    parts[1] = r.new_name;
+  }
   root[parts[0]][parts[1]] = value;
 }
 

@@ -112,6 +112,10 @@ struct Config {
 // naming the file and the key path.
 Config load_config(const std::string& path, const std::vector<std::string>& overrides = {});
 // Parses YAML text (for configs embedded in checkpoints); `origin` names it in errors.
+// The origin suffix of a checkpoint's embedded config (checkpoint_config):
+// its deprecated keys are read without a warning.
+inline constexpr const char* kEmbeddedConfigSuffix = " (embedded config)";
+
 Config parse_config(const std::string& yaml, const std::string& origin,
                     const std::vector<std::string>& overrides = {});
 // Every key with its resolved value, as YAML.

@@ -124,6 +124,11 @@ TEST(Config, TheMultipliersOldNamesAreReadAndWrittenAsWidthMult) {
   EXPECT_NE(yaml.find("width_mult: 0.5"), std::string::npos) << yaml;
   EXPECT_EQ(yaml.find("  width: 0.5"), std::string::npos) << yaml;
   EXPECT_EQ(parse_config("", "t.yaml", {"model.width=0.125"}).model.width_mult, 0.125);
+  // A --set of either name replaces the file's key under the other.
+  EXPECT_EQ(parse_config("model: {width_mult: 0.25}\n", "t.yaml", {"model.width=0.5"}).model.width_mult, 0.5);
+  EXPECT_EQ(parse_config("model: {width: 0.25}\n", "t.yaml", {"model.width_mult=0.5"}).model.width_mult, 0.5);
+  EXPECT_EQ(parse_config("model: {pose_width_mult: 1}\n", "t.yaml", {"model.pose_width=0.5"}).model.pose_width_mult,
+            0.5);
   EXPECT_NE(error_of("model: {width: 0.5, width_mult: 0.25}\n")
                 .find("key 'model.width': is the old name of model.width_mult: give one of them"),
             std::string::npos);
