@@ -89,7 +89,7 @@ void visit(Config& c, Visitor& v) {
     v.field("out_dir", c.train.out_dir);
     v.field("init_checkpoint", c.train.init_checkpoint);
     v.field("freeze_pose_from_step", c.train.freeze_pose_from_step);
-    v.field("oracle", c.train.oracle);
+    v.choice("oracle", c.train.oracle, kOracleNames);
     v.field("oracle_scale", c.train.oracle_scale);
     v.field("log_every", c.train.log_every);
     v.field("image_every", c.train.image_every);
@@ -340,8 +340,7 @@ void Config::validate(const std::string& o) const {
   require(train.dist_timeout_s > 0, o, "train.dist_timeout_s", train.dist_timeout_s, "expected > 0");
   require(train.freeze_pose_from_step >= 0, o, "train.freeze_pose_from_step", train.freeze_pose_from_step,
           "expected >= 0 (0: never)");
-  require(one_of(train.oracle, {"none", "pose"}), o, "train.oracle", train.oracle, "expected none or pose");
-  require(train.oracle == "none" || model.rotation == geometry::RotationMode::Euler, o, "train.oracle", train.oracle,
+  require(train.oracle != Oracle::Pose || model.rotation == geometry::RotationMode::Euler, o, "train.oracle", "pose",
           "expected model.rotation: euler (the true motion is given as Euler angles)");
   require(train.oracle_scale > 0, o, "train.oracle_scale", train.oracle_scale, "expected > 0");
   require(eval.every >= 0, o, "eval.every", eval.every, "expected >= 0");

@@ -56,6 +56,13 @@ struct OptimConfig {
   double gamma = 0.5;                 // schedule: step
 };
 
+// Ablations: the ground truth stands in for one network's output.
+enum class Oracle {
+  None,
+  Pose,   // the true motion (snippets' _pose.txt) replaces PoseExpNet's, which is not run
+  Depth,  // the true depth (snippets' _depth.png) replaces DispNet's, which is not run
+};
+
 struct TrainConfig {
   int64_t steps = 200000;
   uint64_t seed = 0;
@@ -63,8 +70,8 @@ struct TrainConfig {
   std::string out_dir = "runs/default";
   std::string init_checkpoint;     // start the networks from this checkpoint (fine-tuning)
   int64_t freeze_pose_from_step = 0;  // PoseExpNet stops learning at this step (0: never)
-  std::string oracle = "none";     // none | pose: the true motion (snippets' _pose.txt) replaces PoseExpNet's
-  double oracle_scale = 0.05;      // network units per metre of the true translation (depths of 2-200 m at
+  Oracle oracle = Oracle::None;    // none | pose | depth
+  double oracle_scale = 0.05;      // network units per metre of the true translation or depth (depths of 2-200 m at
                                    // disparities 10-0.1, DispNet's 10 sigmoid + 0.01 away from its saturation)
   int64_t log_every = 50;          // loss terms to CSV/JSONL/TensorBoard
   int64_t image_every = 1000;      // TensorBoard images (0: never)

@@ -12,6 +12,7 @@
 #include "geometry/warp.h"
 #include "losses/loss.h"
 #include "models/blocks.h"
+#include "sfmlearner/core/config.h"
 
 namespace sfm {
 
@@ -30,6 +31,8 @@ inline constexpr NameTable<losses::Smoothness, 2> kSmoothnessNames{
     {{losses::Smoothness::SecondOrder, "second_order"}, {losses::Smoothness::EdgeAwareFirstOrder, "edge_aware"}}};
 inline constexpr NameTable<geometry::Padding, 2> kPaddingNames{
     {{geometry::Padding::Zeros, "zeros"}, {geometry::Padding::Border, "border"}}};
+inline constexpr NameTable<Oracle, 3> kOracleNames{
+    {{Oracle::None, "none"}, {Oracle::Pose, "pose"}, {Oracle::Depth, "depth"}}};
 
 template <class E, size_t N>
 const char* name_of(E value, const NameTable<E, N>& table) {

@@ -198,6 +198,32 @@ Sample SnippetDataset::get(size_t index, uint64_t seed, int64_t epoch) const {
     if (flip) T = T * torch::tensor({{1.0, -1.0, -1.0, -1.0}, {-1.0, 1.0, 1.0, 1.0}, {-1.0, 1.0, 1.0, 1.0}}, torch::kDouble);
     out.gt_pose = T.to(torch::kFloat);
   }
+  // The target's true depth, where prepare wrote it (synthetic data): 16-bit
+  // PNG at 1/256 m (KITTI's depth format, 0 = unknown), resampled by nearest
+  // neighbour with the frames' scale, crop and flip so no depth is invented.
+  const std::string depth_path =
+      (fs::path(root_) / items_.at(index).first / (items_.at(index).second + "_depth.png")).string();
+  if (fs::exists(depth_path)) {
+    cv::Mat depth = cv::imread(depth_path, cv::IMREAD_UNCHANGED);
+    if (depth.empty() || depth.type() != CV_16UC1) {
+      fail(depth_path, "expected a 16-bit one-channel PNG of depth at 1/256 m (written by prepare)");
+    }
+    if (depth.cols != fw || depth.rows != fh) {
+      fail(depth_path, "depth is " + std::to_string(depth.cols) + " x " + std::to_string(depth.rows) +
+                           ", expected the snippet's frame size " + std::to_string(fw) + " x " + std::to_string(fh));
+    }
+    cv::Mat resized;
+    if (out_w == fw && out_h == fh) {
+      resized = depth;
+    } else {
+      cv::resize(depth, resized, cv::Size(out_w, out_h), 0, 0, cv::INTER_NEAREST_EXACT);
+    }
+    cv::Mat crop = resized(cv::Rect(off_x, off_y, static_cast<int>(width_), static_cast<int>(height_))).clone();
+    if (flip) cv::flip(crop, crop, 1);
+    cv::Mat metres;
+    crop.convertTo(metres, CV_32F, 1.0 / 256);
+    out.gt_depth = torch::from_blob(metres.data, {1, height_, width_}, torch::kFloat).clone();
+  }
   return out;
 }
 
@@ -208,19 +234,25 @@ Batch collate(std::vector<Sample> samples, std::vector<int64_t> indices) {
     s.push_back(x.sources);
     k.push_back(x.K);
   }
-  Batch b{torch::stack(t), torch::stack(s), torch::stack(k), std::move(indices), {}};
+  Batch b{torch::stack(t), torch::stack(s), torch::stack(k), std::move(indices), {}, {}};
   const bool all_posed = std::all_of(samples.begin(), samples.end(), [](const Sample& x) { return x.gt_pose.defined(); });
   if (all_posed) {
     std::vector<torch::Tensor> p;
     for (auto& x : samples) p.push_back(x.gt_pose);
     b.gt_pose = torch::stack(p);
   }
+  if (std::all_of(samples.begin(), samples.end(), [](const Sample& x) { return x.gt_depth.defined(); })) {
+    std::vector<torch::Tensor> d;
+    for (auto& x : samples) d.push_back(x.gt_depth);
+    b.gt_depth = torch::stack(d);
+  }
   return b;
 }
 
 Batch Batch::to(const torch::Device& device) const {
   return Batch{target.to(device), sources.to(device), K.to(device), indices,
-               gt_pose.defined() ? gt_pose.to(device) : torch::Tensor()};
+               gt_pose.defined() ? gt_pose.to(device) : torch::Tensor(),
+               gt_depth.defined() ? gt_depth.to(device) : torch::Tensor()};
 }
 
 ThreadPool::ThreadPool(size_t threads) {

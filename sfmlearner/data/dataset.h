@@ -36,6 +36,8 @@ struct Sample {
   torch::Tensor sources;  // [N,3,H,W], frames before then after the target, time order (backwards where time_reverse drew it)
   torch::Tensor K;        // [3,3] intrinsics at H x W
   torch::Tensor gt_pose;  // [N,3,4] true src_from_tgt (the snippet's _pose.txt), undefined without one
+  torch::Tensor gt_depth; // [1,H,W] the target's true depth in metres, 0 where unknown (the snippet's
+                          // _depth.png, cropped and flipped with the frames), undefined without one
 };
 
 struct Batch {
@@ -44,6 +46,7 @@ struct Batch {
   torch::Tensor K;        // [B,3,3]
   std::vector<int64_t> indices;  // dataset indices, for logs and sharding checks
   torch::Tensor gt_pose;  // [B,N,3,4] where every snippet has its true poses; else undefined
+  torch::Tensor gt_depth; // [B,1,H,W] where every snippet has its true depth; else undefined
   Batch to(const torch::Device& device) const;
 };
 

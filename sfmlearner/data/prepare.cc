@@ -47,6 +47,9 @@ struct Sequence {
   // world_from_cam per kept frame where the data has ground truth (the
   // synthetic world's ground_truth/poses_0X.txt); empty otherwise.
   std::vector<Eigen::Matrix4d> poses;
+  // The dense ground-truth depth PNG per kept frame where the data has one
+  // (the synthetic world's ground_truth/depth_0X/); empty otherwise.
+  std::vector<std::string> depths;
 };
 
 // A stable string hash (std::hash differs between standard libraries).
@@ -138,6 +141,10 @@ std::vector<Sequence> kitti_raw_sequences(const PrepareOptions& o, PrepareSummar
                                        " frames of " + data.string());
           }
         }
+        // Dense true depth where the drive has it: carried into the snippets
+        // for train.oracle: depth.
+        const fs::path depth_dir = drive / "ground_truth" / ("depth_" + std::string(cam_dir).substr(6));
+        const bool has_depth = fs::is_directory(depth_dir);
         std::vector<bool> is_static(all.size(), false);
         if (o.detect_static == StaticDetection::Flow) {
           is_static = detect_static_by_flow(all, static_cast<int>(o.height), static_cast<int>(o.width), o.static_flow_px);
@@ -161,6 +168,11 @@ std::vector<Sequence> kitti_raw_sequences(const PrepareOptions& o, PrepareSummar
           s.frames.push_back(all[i]);
           s.ids.push_back(id);
           if (!gt_poses.empty()) s.poses.push_back(gt_poses[i]);
+          if (has_depth) {
+            const fs::path depth = depth_dir / (id + ".png");
+            if (!fs::exists(depth)) fail(depth.string(), "ground-truth depth missing for frame " + all[i]);
+            s.depths.push_back(depth.string());
+          }
         }
         if (static_cast<int64_t>(s.frames.size()) < o.seq_length) {
           summary.warnings.push_back(data.string() + ": only " + std::to_string(s.frames.size()) +
@@ -212,8 +224,10 @@ std::vector<Sequence> kitti_odom_sequences(const PrepareOptions& o, PrepareSumma
 // the JPEG is renamed into place last, so its presence marks a complete snippet.
 // frames: already at the output size; K: intrinsics at that size.
 // pose: "" or the _pose.txt text (one src_from_tgt 3x4 row-major line per source).
+// depth: empty or the target's true depth at the output size (16-bit, 1/256 m).
 void write_snippet_files(const PrepareOptions& o, const fs::path& dir, const std::string& id,
-                         const std::vector<cv::Mat>& frames, const Eigen::Matrix3d& K, const std::string& pose = "") {
+                         const std::vector<cv::Mat>& frames, const Eigen::Matrix3d& K, const std::string& pose = "",
+                         const cv::Mat& depth = cv::Mat()) {
   const int w = static_cast<int>(o.width), h = static_cast<int>(o.height);
   cv::Mat wide(h, w * static_cast<int>(frames.size()), CV_8UC3);
   for (size_t k = 0; k < frames.size(); ++k) frames[k].copyTo(wide(cv::Rect(static_cast<int>(k) * w, 0, w, h)));
@@ -221,6 +235,11 @@ void write_snippet_files(const PrepareOptions& o, const fs::path& dir, const std
   std::snprintf(cam, sizeof(cam), "%f,0.,%f,0.,%f,%f,0.,0.,1.\n", K(0, 0), K(0, 2), K(1, 1), K(1, 2));
   write_file_atomic((dir / (id + "_cam.txt")).string(), cam);
   if (!pose.empty()) write_file_atomic((dir / (id + "_pose.txt")).string(), pose);
+  if (!depth.empty()) {
+    std::vector<uchar> png;
+    cv::imencode(".png", depth, png);
+    write_file_atomic((dir / (id + "_depth.png")).string(), std::string(png.begin(), png.end()));
+  }
   std::vector<uchar> jpg;
   cv::imencode(".jpg", wide, jpg, {cv::IMWRITE_JPEG_QUALITY, o.jpeg_quality});
   write_file_atomic((dir / (id + ".jpg")).string(), std::string(jpg.begin(), jpg.end()));
@@ -273,8 +292,22 @@ void write_snippet(const PrepareOptions& o, const Sequence& s, size_t target) {
       pose += line;
     }
   }
+  cv::Mat depth;
+  if (!s.depths.empty()) {
+    // Nearest neighbour: an average would invent depths between a kerb and the
+    // wall behind it, and mix the sky's unknown zeros into its neighbours.
+    const std::string& path = s.depths[target];
+    const cv::Mat full = cv::imread(path, cv::IMREAD_UNCHANGED);
+    if (full.empty() || full.type() != CV_16UC1 || full.cols != s.full_width || full.rows != s.full_height) {
+      fail(path, "expected a 16-bit one-channel depth PNG of " + std::to_string(s.full_width) + " x " +
+                     std::to_string(s.full_height) + " like the frames");
+    }
+    const int w = static_cast<int>(o.width), h = static_cast<int>(o.height);
+    cv::resize(full, depth, cv::Size(w, s.resize_height > 0 ? s.resize_height : h), 0, 0, cv::INTER_NEAREST_EXACT);
+    if (s.resize_height > 0) depth = depth(cv::Rect(0, 0, w, h)).clone();
+  }
   write_snippet_files(o, fs::path(o.output_dir) / s.name, s.ids[target], frames,
-                      output_intrinsics(o, s.K, s.full_width, s.full_height, s.resize_height), pose);
+                      output_intrinsics(o, s.K, s.full_width, s.full_height, s.resize_height), pose, depth);
 }
 
 // Cityscapes: leftImg8bit_sequence/<split>/<city>/<city>_<seq>_<frame>_leftImg8bit.png

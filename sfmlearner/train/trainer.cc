@@ -64,12 +64,38 @@ std::vector<torch::Tensor> Trainer::parameters() const {
   return p;
 }
 
+std::vector<torch::Tensor> Trainer::oracle_disparities(const Batch& batch) const {
+  // The ablation "does PoseExpNet learn motion when the depth is right": the
+  // true depth stands in for DispNet's, which is not run.
+  if (!batch.gt_depth.defined()) {
+    throw Error("train.oracle: depth needs the true depth of every snippet's target (<frame>_depth.png, written by "
+                "prepare where the data has dense ground-truth depth, as the synthetic world does)");
+  }
+  // In network units (train.oracle_scale per metre), as the pose oracle's
+  // translation; pixels without a depth (the sky) take DispNet's floor, the
+  // farthest depth it can give. Coarser scales average the disparity.
+  const auto d = batch.gt_depth * config_.train.oracle_scale;
+  const auto full = torch::where(batch.gt_depth > 0, 1.0 / d.clamp_min(1e-6),
+                                 torch::full_like(d, models::kMinDisp))
+                        .clamp(models::kMinDisp, models::kDispScale + models::kMinDisp);
+  std::vector<torch::Tensor> out{full};
+  const int64_t h = full.size(2), w = full.size(3);
+  for (int64_t s = 1; s < 4; ++s) {
+    out.push_back(torch::nn::functional::interpolate(
+        full, torch::nn::functional::InterpolateFuncOptions()
+                  .size(std::vector<int64_t>{h >> s, w >> s})
+                  .mode(torch::kArea)));
+  }
+  return out;
+}
+
 StepResult Trainer::compute_losses(const Batch& batch) {
   const int64_t b = batch.target.size(0), n = batch.sources.size(1);
-  const auto disp = disp_net_->forward(batch.target);
+  const auto disparities = config_.train.oracle == Oracle::Depth ? oracle_disparities(batch)
+                                                                  : disp_net_->forward(batch.target).disparities;
   const auto stacked = batch.sources.reshape({b, 3 * n, batch.target.size(2), batch.target.size(3)});
   models::PoseExpOutput pe;
-  if (config_.train.oracle == "pose") {
+  if (config_.train.oracle == Oracle::Pose) {
     // The ablation "does DispNet learn depth when the motion is right": the
     // true motion stands in for PoseExpNet's, which is not run.
     if (!batch.gt_pose.defined()) {
@@ -95,9 +121,8 @@ StepResult Trainer::compute_losses(const Batch& batch) {
   auto options = loss_options_;
   if (step_ < config_.loss.automask_from_step) options.automask = false;
   StepResult r;
-  r.terms = losses::sfm_loss(batch.target, batch.sources, batch.K, disp.disparities, pe.pose, pe.exp_logits,
-                             options);
-  r.disparity = disp.disparities[0].detach();
+  r.terms = losses::sfm_loss(batch.target, batch.sources, batch.K, disparities, pe.pose, pe.exp_logits, options);
+  r.disparity = disparities[0].detach();
   r.pose = pe.pose.detach();
   if (!pe.exp_logits.empty()) r.explainability = models::explainability_mask(pe.exp_logits[0]).detach();
   return r;

@@ -67,6 +67,8 @@ class Trainer {
  private:
   void check_finite(const losses::LossTerms& terms) const;
   void check_gradients() const;
+  // train.oracle: depth: the snippets' true depth as DispNet's four disparities.
+  std::vector<torch::Tensor> oracle_disparities(const Batch& batch) const;
   bool pose_frozen() const {
     return config_.train.freeze_pose_from_step > 0 && step_ >= config_.train.freeze_pose_from_step;
   }

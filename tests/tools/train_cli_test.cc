@@ -1,11 +1,15 @@
 // `sfmlearner train` through the command line, as a user runs it.
 #include <gtest/gtest.h>
 
+#include <opencv2/imgcodecs.hpp>
+
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
 #include "sfmlearner/core/checkpoint.h"
 #include "sfmlearner/core/text_io.h"
+#include "sfmlearner/data/dataset.h"
 #include "sfmlearner/train/trainer.h"
 #include "tests/synthetic_snippets.h"
 #include "tests/test_util.h"
@@ -309,6 +313,94 @@ TEST(TrainCli, PoseOracleTrainsWithTheTrueMotionFromThePreparedSnippets) {
   const auto bad = run_cli("train --config " + cfg + " --out " + (dir / "bad").string() + " --no-progress");
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.output.find("error: train.oracle: pose needs the true motion in every snippet"), std::string::npos)
+      << bad.output;
+}
+
+// train.oracle: depth. prepare carries the synthetic world's dense true depth
+// of each target into its snippet (<frame>_depth.png, nearest-neighbour at the
+// snippet's size), and training then warps with it (in network units,
+// oracle_scale per metre) instead of DispNet's while PoseExpNet learns.
+TEST(TrainCli, DepthOracleTrainsThePoseNetworkOnTheTrueDepthFromThePreparedSnippets) {
+  TempDir dir;
+  ASSERT_EQ(run_cli("synth --out " + (dir / "raw").string() +
+                    " --frames 10 --width 416 --height 128 --cameras 2 --drive 1 --trajectory straight --speed 1.0 "
+                    "--no-velodyne")
+                .exit_code,
+            0);
+  const auto prep = run_cli("prepare --dataset kitti_raw_eigen --input " + (dir / "raw").string() + " --output " +
+                            (dir / "data").string() + " --seq-length 3 --height 64 --width 208 --cameras 2");
+  ASSERT_EQ(prep.exit_code, 0) << prep.output;
+  // The snippet's depth is the world's at the snippet's size: every pixel one
+  // of the full-size map's (nearest neighbour), the sky 0 in both.
+  const auto drive = dir / "raw" / "2011_09_26" / "2011_09_26_drive_0001_sync";
+  const cv::Mat full = cv::imread((drive / "ground_truth" / "depth_02" / "0000000004.png").string(), cv::IMREAD_UNCHANGED);
+  const auto snippets = dir / "data" / "2011_09_26_drive_0001_sync_02";
+  const cv::Mat small = cv::imread((snippets / "0000000004_depth.png").string(), cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(full.type(), CV_16UC1);
+  ASSERT_EQ(small.type(), CV_16UC1);
+  ASSERT_EQ(small.cols, 208);
+  ASSERT_EQ(small.rows, 64);
+  ASSERT_EQ(full.cols, 416);
+  int sky = 0;
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 208; ++x) {
+      const uint16_t v = small.at<uint16_t>(y, x);
+      sky += v == 0;
+      bool found = false;  // one of the 2 x 2 full-size pixels it stands for
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx) found = found || full.at<uint16_t>(2 * y + dy, 2 * x + dx) == v;
+      EXPECT_TRUE(found) << x << "," << y << ": " << v;
+    }
+  EXPECT_LT(sky, 64 * 208 / 2);
+
+  // Every training snippet in one batch, so the logged disparity at step 1 is
+  // the mean of the true disparity over all of them, whatever their order.
+  std::vector<cv::Mat> depths;
+  for (const auto& [folder, frame] : read_split_list((dir / "data" / "train.txt").string())) {
+    depths.push_back(cv::imread((dir / "data" / folder / (frame + "_depth.png")).string(), cv::IMREAD_UNCHANGED));
+  }
+  ASSERT_GE(depths.size(), 4u);
+  double expected = 0;
+  for (const auto& d : depths)
+    for (int y = 0; y < d.rows; ++y)
+      for (int x = 0; x < d.cols; ++x) {
+        const double metres = d.at<uint16_t>(y, x) / 256.0;
+        expected += metres > 0 ? std::clamp(1 / (0.05 * metres), 0.01, 10.01) : 0.01;
+      }
+  expected /= static_cast<double>(depths.size() * 64 * 208);
+  const std::string config = "data: {root: " + (dir / "data").string() +
+                             ", height: 64, width: 208, num_workers: 0, random_scale_crop: false}\n"
+                             "model: {width_mult: 0.25}\nloss: {exp_weight: 0}\n"
+                             "optim: {batch_size: " + std::to_string(depths.size()) +
+                             "}\ntrain: {steps: 2, device: cpu, log_every: 1, val_every: 0, image_every: 0, "
+                             "checkpoint_every: 2, oracle: depth}\n";
+  const auto r = run_cli("train --config " + write_config(dir, config) + " --out " + (dir / "oracle").string() +
+                         " --no-progress");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const auto rows = csv_rows(dir / "oracle" / "metrics.csv");
+  const auto column = [&](const std::string& name) {
+    const auto& header = rows.at(0);
+    const auto it = std::find(header.begin(), header.end(), name);
+    EXPECT_NE(it, header.end()) << name;
+    return static_cast<size_t>(it - header.begin());
+  };
+  EXPECT_NEAR(std::stod(rows.at(1).at(column("disp_mean"))), expected, 1e-3 * expected);
+  EXPECT_LT(std::stod(rows.at(1).at(column("trans_mean"))), 0.1);  // PoseExpNet's own, untrained
+  // PoseExpNet learned (its weights moved), DispNet did not (it is not run).
+  Trainer before(load_config((dir / "oracle" / "config.yaml").string()), torch::kCPU);
+  const auto after = load_trained_networks((dir / "oracle" / "ckpt_00000002.pt").string());
+  EXPECT_TRUE(torch::equal(after.disp->parameters()[0], before.disp_net()->parameters()[0]));
+  EXPECT_FALSE(torch::equal(after.pose->parameters()[0], before.pose_net()->parameters()[0]));
+
+  // Snippets without true depth: a one-line error that says where it comes from.
+  sfm::testing::write_synthetic_snippets(dir / "plain", 6, 3, 64, 208);
+  const auto cfg = write_config(dir, "data: {root: " + (dir / "plain").string() +
+                                         ", height: 64, width: 208, num_workers: 0}\nmodel: {width_mult: 0.25}\n"
+                                         "train: {steps: 2, device: cpu, oracle: depth}\n");
+  const auto bad = run_cli("train --config " + cfg + " --out " + (dir / "bad").string() + " --no-progress");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.output.find("error: train.oracle: depth needs the true depth of every snippet's target"),
+            std::string::npos)
       << bad.output;
 }
 

@@ -117,6 +117,52 @@ TEST(Dataset, TimeReversePlaysTheSnippetBackwardsWithItsTrueMotion) {
   EXPECT_LT(reversed, 14);
 }
 
+// train.oracle: depth. The target's true depth (<frame>_depth.png, 1/256 m)
+// follows the frames through scale, crop and flip: here each frame's red
+// channel and the depth both encode the pixel's column, so after any
+// augmentation the two must still agree pixel by pixel.
+TEST(Dataset, TrueDepthIsCroppedAndFlippedWithTheFrames) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir.path(), 2, 3, 32, 64, 0.0);
+  cv::Mat wide(32, 3 * 64, CV_8UC3), depth(32, 64, CV_16UC1);
+  for (int y = 0; y < 32; ++y)
+    for (int x = 0; x < 3 * 64; ++x) {
+      wide.at<cv::Vec3b>(y, x) = cv::Vec3b(128, static_cast<uchar>(y * 8), static_cast<uchar>((x % 64) * 4));  // BGR
+      if (x < 64) depth.at<uint16_t>(y, x) = static_cast<uint16_t>(256 * (1 + x));  // 1 + column metres
+    }
+  ASSERT_TRUE(cv::imwrite((dir.path() / "seq_00/0000000000.jpg").string(), wide, {cv::IMWRITE_JPEG_QUALITY, 100}));
+  ASSERT_TRUE(cv::imwrite((dir.path() / "seq_00/0000000000_depth.png").string(), depth));
+
+  SnippetDataset plain(dir.path().string(), "train", 3, 32, 64, Augmentation{});
+  const auto p = plain.get(0, 0, 0);
+  ASSERT_TRUE(p.gt_depth.defined());
+  EXPECT_EQ(p.gt_depth.sizes().vec(), (std::vector<int64_t>{1, 32, 64}));
+  EXPECT_FLOAT_EQ(p.gt_depth[0][5][0].item<float>(), 1.0f);
+  EXPECT_FLOAT_EQ(p.gt_depth[0][5][63].item<float>(), 64.0f);
+  EXPECT_FALSE(plain.get(1, 0, 0).gt_depth.defined());  // the other snippet has none
+
+  SnippetDataset augmented(dir.path().string(), "train", 3, 32, 64, Augmentation{true, true, false});
+  int flipped = 0;
+  for (int e = 0; e < 12; ++e) {
+    const auto a = augmented.get(0, 0, e);
+    // The red channel (column * 4 / 255) mapped back to a column, against the depth's column.
+    const auto column_from_image = (a.target[0] + 1) / 2 * 255 / 4;
+    const auto column_from_depth = a.gt_depth[0] - 1;
+    EXPECT_LT((column_from_image - column_from_depth).abs().narrow(1, 2, 60).mean().item<float>(), 1.0f) << e;
+    flipped += a.gt_depth[0][0][0].item<float>() > a.gt_depth[0][0][63].item<float>();
+  }
+  EXPECT_GT(flipped, 1);
+  EXPECT_LT(flipped, 11);
+
+  cv::imwrite((dir.path() / "seq_00/0000000000_depth.png").string(), cv::Mat(32, 64, CV_8UC1, cv::Scalar(3)));
+  try {
+    plain.get(0, 0, 0);
+    FAIL() << "an 8-bit depth PNG was read";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("0000000000_depth.png: expected a 16-bit"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Loader, BatchesDoNotDependOnWorkerCount) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir.path(), 10, 3, 32, 64, 0.0);
