@@ -42,7 +42,7 @@ void visit(Config& c, Visitor& v) {
     v.field("flip", c.data.flip);
     v.field("color_jitter", c.data.color_jitter);
     v.field("time_reverse", c.data.time_reverse);
-    v.field("on_bad_sample", c.data.on_bad_sample);
+    v.choice("on_bad_sample", c.data.on_bad_sample, kBadSampleNames);
   });
   v.section("model", [&] {
     v.field("width_mult", c.model.width_mult);
@@ -78,7 +78,7 @@ void visit(Config& c, Visitor& v) {
     v.field("beta1", c.optim.beta1);
     v.field("beta2", c.optim.beta2);
     v.field("weight_decay", c.optim.weight_decay);
-    v.field("schedule", c.optim.schedule);
+    v.choice("schedule", c.optim.schedule, kScheduleNames);
     v.field("step_size", c.optim.step_size);
     v.field("gamma", c.optim.gamma);
   });
@@ -98,7 +98,7 @@ void visit(Config& c, Visitor& v) {
     v.field("checkpoint_every", c.train.checkpoint_every);
     v.field("keep_last", c.train.keep_last);
     v.field("threads", c.train.threads);
-    v.field("dist_backend", c.train.dist_backend);
+    v.choice("dist_backend", c.train.dist_backend, kDistBackendNames);
     v.field("dist_timeout_s", c.train.dist_timeout_s);
   });
   v.section("eval", [&] {
@@ -283,12 +283,6 @@ void require(bool ok, const std::string& origin, const std::string& key, const T
   }
 }
 
-bool one_of(const std::string& v, std::initializer_list<const char*> options) {
-  for (const char* o : options)
-    if (v == o) return true;
-  return false;
-}
-
 }  // namespace
 
 void Config::validate(const std::string& o) const {
@@ -301,7 +295,6 @@ void Config::validate(const std::string& o) const {
           "expected >= 32 and divisible by 2^(num_scales-1) = " + std::to_string(stride));
   require(data.num_workers >= 0 && data.num_workers <= 64, o, "data.num_workers", data.num_workers, "expected 0..64");
   require(data.prefetch >= 1, o, "data.prefetch", data.prefetch, "expected >= 1");
-  require(one_of(data.on_bad_sample, {"fail", "skip"}), o, "data.on_bad_sample", data.on_bad_sample, "expected fail or skip");
   require(model.width_mult > 0 && model.width_mult <= 4, o, "model.width_mult", model.width_mult,
           "expected a multiplier in (0, 4]");
   require(model.pose_width_mult >= 0 && model.pose_width_mult <= 4, o, "model.pose_width_mult", model.pose_width_mult,
@@ -321,7 +314,6 @@ void Config::validate(const std::string& o) const {
   require(optim.beta1 >= 0 && optim.beta1 < 1, o, "optim.beta1", optim.beta1, "expected [0, 1)");
   require(optim.beta2 >= 0 && optim.beta2 < 1, o, "optim.beta2", optim.beta2, "expected [0, 1)");
   require(optim.weight_decay >= 0, o, "optim.weight_decay", optim.weight_decay, "expected >= 0");
-  require(one_of(optim.schedule, {"constant", "step", "cosine"}), o, "optim.schedule", optim.schedule, "expected constant, step or cosine");
   require(optim.step_size >= 1, o, "optim.step_size", optim.step_size, "expected >= 1");
   require(optim.gamma > 0 && optim.gamma <= 1, o, "optim.gamma", optim.gamma, "expected (0, 1]");
   require(train.steps >= 1, o, "train.steps", train.steps, "expected >= 1");
@@ -335,8 +327,6 @@ void Config::validate(const std::string& o) const {
   require(train.checkpoint_every >= 1, o, "train.checkpoint_every", train.checkpoint_every, "expected >= 1");
   require(train.keep_last >= 1, o, "train.keep_last", train.keep_last, "expected >= 1");
   require(train.threads >= 0, o, "train.threads", train.threads, "expected >= 0");
-  require(one_of(train.dist_backend, {"auto", "gloo", "nccl"}), o, "train.dist_backend", train.dist_backend,
-          "expected auto, gloo or nccl");
   require(train.dist_timeout_s > 0, o, "train.dist_timeout_s", train.dist_timeout_s, "expected > 0");
   require(train.freeze_pose_from_step >= 0, o, "train.freeze_pose_from_step", train.freeze_pose_from_step,
           "expected >= 0 (0: never)");

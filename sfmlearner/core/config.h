@@ -13,6 +13,11 @@
 
 namespace sfm {
 
+// The enumerated options' values (their names: core/names.h).
+enum class BadSample { Fail, Skip };
+enum class Schedule { Constant, Step, Cosine };
+enum class DistBackend { Auto, Gloo, Nccl };
+
 struct DataConfig {
   std::string root;                // prepared folder holding train.txt / val.txt
   int64_t seq_length = 3;          // frames per snippet, target in the middle
@@ -24,7 +29,7 @@ struct DataConfig {
   bool flip = false;               // horizontal flip with probability 0.5 (cx mirrored)
   bool color_jitter = false;       // brightness/contrast/saturation +-0.2, hue +-0.1
   bool time_reverse = false;       // play the snippet backwards with probability 0.5 (sources swap ends)
-  std::string on_bad_sample = "fail";  // fail | skip (count and report unreadable snippets)
+  BadSample on_bad_sample = BadSample::Fail;  // fail | skip (count and report unreadable snippets)
 };
 
 struct ModelConfig {
@@ -51,7 +56,7 @@ struct OptimConfig {
   double beta1 = 0.9;
   double beta2 = 0.999;
   double weight_decay = 0.0;
-  std::string schedule = "constant";  // constant | step | cosine
+  Schedule schedule = Schedule::Constant;  // constant | step | cosine
   int64_t step_size = 100000;         // schedule: step
   double gamma = 0.5;                 // schedule: step
 };
@@ -80,7 +85,7 @@ struct TrainConfig {
   int64_t checkpoint_every = 5000;
   int64_t keep_last = 3;           // periodic checkpoints kept (best.pt is kept apart)
   int64_t threads = 0;             // intra-op CPU threads (0: LibTorch default)
-  std::string dist_backend = "auto";  // data-parallel jobs: auto (gloo on CPU, nccl on CUDA) | gloo | nccl
+  DistBackend dist_backend = DistBackend::Auto;  // data-parallel jobs: auto (gloo on CPU, nccl on CUDA) | gloo | nccl
   double dist_timeout_s = 300;     // a rank missing, dead or hung this long stops the others
 };
 

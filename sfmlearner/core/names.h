@@ -31,6 +31,11 @@ inline constexpr NameTable<losses::Smoothness, 2> kSmoothnessNames{
     {{losses::Smoothness::SecondOrder, "second_order"}, {losses::Smoothness::EdgeAwareFirstOrder, "edge_aware"}}};
 inline constexpr NameTable<geometry::Padding, 2> kPaddingNames{
     {{geometry::Padding::Zeros, "zeros"}, {geometry::Padding::Border, "border"}}};
+inline constexpr NameTable<BadSample, 2> kBadSampleNames{{{BadSample::Fail, "fail"}, {BadSample::Skip, "skip"}}};
+inline constexpr NameTable<Schedule, 3> kScheduleNames{
+    {{Schedule::Constant, "constant"}, {Schedule::Step, "step"}, {Schedule::Cosine, "cosine"}}};
+inline constexpr NameTable<DistBackend, 3> kDistBackendNames{
+    {{DistBackend::Auto, "auto"}, {DistBackend::Gloo, "gloo"}, {DistBackend::Nccl, "nccl"}}};
 inline constexpr NameTable<Oracle, 3> kOracleNames{
     {{Oracle::None, "none"}, {Oracle::Pose, "pose"}, {Oracle::Depth, "depth"}}};
 

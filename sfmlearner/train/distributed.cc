@@ -9,6 +9,7 @@
 #include <cstdlib>
 
 #include "sfmlearner/core/error.h"
+#include "sfmlearner/core/names.h"
 #include "sfmlearner/core/text_io.h"
 
 namespace sfm {
@@ -51,19 +52,19 @@ struct ProcessGroup::Impl {
   std::chrono::milliseconds timeout;
 };
 
-ProcessGroup::ProcessGroup(const DistEnv& env, const torch::Device& device, const std::string& backend_in,
+ProcessGroup::ProcessGroup(const DistEnv& env, const torch::Device& device, DistBackend backend_in,
                            std::chrono::milliseconds timeout)
     : impl_(std::make_unique<Impl>()) {
-  std::string backend = backend_in;
-  if (backend == "auto") {
+  DistBackend resolved = backend_in;
+  if (resolved == DistBackend::Auto) {
 #ifdef USE_C10D_NCCL
-    backend = device.is_cuda() ? "nccl" : "gloo";
+    resolved = device.is_cuda() ? DistBackend::Nccl : DistBackend::Gloo;
 #else
     (void)device;  // CPU-only LibTorch: Gloo whatever the device
-    backend = "gloo";
+    resolved = DistBackend::Gloo;
 #endif
   }
-  if (backend != "gloo" && backend != "nccl") throw Error("distributed backend must be auto, gloo or nccl, got " + backend);
+  const std::string backend = name_of(resolved, kDistBackendNames);
   impl_->backend = backend;
   impl_->timeout = timeout;
   c10d::TCPStoreOptions so;
@@ -74,7 +75,7 @@ ProcessGroup::ProcessGroup(const DistEnv& env, const torch::Device& device, cons
   so.timeout = timeout;
   try {
     impl_->store = c10::make_intrusive<c10d::TCPStore>(env.master_addr, so);
-    if (backend == "gloo") {
+    if (resolved == DistBackend::Gloo) {
       auto opts = c10d::ProcessGroupGloo::Options::create(timeout);
       // Loopback jobs bind to 127.0.0.1; multi-host jobs to the interface of this host's name.
       const bool loopback = env.master_addr == "127.0.0.1" || env.master_addr == "localhost";

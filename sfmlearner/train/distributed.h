@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "sfmlearner/core/config.h"
+
 namespace sfm {
 
 // The job a process belongs to, from the environment torchrun sets: RANK,
@@ -27,10 +29,10 @@ DistEnv dist_env_from_environment();
 
 class ProcessGroup {
  public:
-  // backend: "auto" (gloo on the CPU, nccl on CUDA when built in), "gloo" or
-  // "nccl". A rank that does not show up, dies or hangs makes the others
+  // backend: Auto (Gloo on the CPU, NCCL on CUDA when built in), Gloo or
+  // NCCL. A rank that does not show up, dies or hangs makes the others
   // fail with an error after `timeout`.
-  ProcessGroup(const DistEnv& env, const torch::Device& device, const std::string& backend,
+  ProcessGroup(const DistEnv& env, const torch::Device& device, DistBackend backend,
                std::chrono::milliseconds timeout);
   ~ProcessGroup();
   int rank() const;

@@ -229,8 +229,8 @@ void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
 }
 
 double scheduled_lr(const OptimConfig& o, int64_t steps, int64_t step) {
-  if (o.schedule == "step") return o.lr * std::pow(o.gamma, static_cast<double>(step / o.step_size));
-  if (o.schedule == "cosine") return 0.5 * o.lr * (1 + std::cos(M_PI * static_cast<double>(step) / steps));
+  if (o.schedule == Schedule::Step) return o.lr * std::pow(o.gamma, static_cast<double>(step / o.step_size));
+  if (o.schedule == Schedule::Cosine) return 0.5 * o.lr * (1 + std::cos(M_PI * static_cast<double>(step) / steps));
   return o.lr;
 }
 
@@ -626,7 +626,7 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
   lo.prefetch = config.data.prefetch;
   lo.rank = options.dist.rank;
   lo.world_size = options.dist.world_size;
-  lo.skip_bad_samples = config.data.on_bad_sample == "skip";
+  lo.skip_bad_samples = config.data.on_bad_sample == BadSample::Skip;
   Loader loader(train_set, lo);
   loader.seek(trainer.step());
 

@@ -199,12 +199,12 @@ TEST(Trainer, LearningRateSchedules) {
   OptimConfig o;
   o.lr = 1e-3;
   EXPECT_DOUBLE_EQ(scheduled_lr(o, 100, 50), 1e-3);
-  o.schedule = "step";
+  o.schedule = Schedule::Step;
   o.step_size = 10;
   o.gamma = 0.5;
   EXPECT_DOUBLE_EQ(scheduled_lr(o, 100, 9), 1e-3);
   EXPECT_DOUBLE_EQ(scheduled_lr(o, 100, 25), 2.5e-4);
-  o.schedule = "cosine";
+  o.schedule = Schedule::Cosine;
   EXPECT_DOUBLE_EQ(scheduled_lr(o, 100, 0), 1e-3);
   EXPECT_NEAR(scheduled_lr(o, 100, 50), 5e-4, 1e-15);
 }
