@@ -79,6 +79,17 @@ Tensor photometric_error(const Tensor& warped, const Tensor& target, double ssim
   return (ssim_weight * ssim_distance(w, t) + (1 - ssim_weight) * (w - t).abs()).mean(1, true);
 }
 
+namespace {
+
+// err [B,N,h,w] -> the sum over sources of each source's mean error: over all
+// pixels, or (valid_pixel_mean) over the pixels that source sees.
+Tensor per_source_mean(const Tensor& err, const Tensor& valid, const LossOptions& opt) {
+  if (!(opt.validity_mask && opt.valid_pixel_mean)) return err.mean({0, 2, 3}).sum();
+  return (err.sum({0, 2, 3}) / valid.sum({0, 2, 3}).clamp_min(1.0)).sum();
+}
+
+}  // namespace
+
 Tensor explainability_regulariser(const Tensor& logits) {
   TORCH_CHECK(logits.dim() == 4 && logits.size(1) % 2 == 0, "logits must be [B,2N,h,w], got ",
               logits.sizes());
@@ -168,10 +179,10 @@ LossTerms sfm_loss(const Tensor& target, const Tensor& sources, const Tensor& K,
         // Times N keeps the term on the scale of the reference's sum over sources.
         photo = best.mean() * static_cast<double>(n);
       } else {
-        photo = (err * err.lt(identity).to(err.dtype())).mean({0, 2, 3}).sum();
+        photo = per_source_mean(err * err.lt(identity).to(err.dtype()), valid, opt);
       }
     } else {
-      photo = err.mean({0, 2, 3}).sum();
+      photo = per_source_mean(err, valid, opt);
     }
     terms.photometric = terms.photometric + photo;
 

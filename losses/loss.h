@@ -28,6 +28,10 @@ struct LossOptions {
   bool smooth_on_depth = false;   // PyTorch port: smoothness on depth, weight /2.3 per scale
   bool full_res_warp = false;     // monodepth2: upsample disparities, warp at full resolution
   bool validity_mask = false;     // zero the error where samples fall outside the source
+  // With validity_mask: each source's error is averaged over the pixels it
+  // sees, not over all pixels, so a motion that sends pixels out of view
+  // (where they would cost 0) is not rewarded for it.
+  bool valid_pixel_mean = false;
   // > 0: each image's disparity is scaled to this mean before warping (Wang
   // et al., CVPR 2018), so the depth's scale cannot drift with the pose's.
   double disp_norm = 0;

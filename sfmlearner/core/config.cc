@@ -69,6 +69,7 @@ void visit(Config& c, Visitor& v) {
     v.field("smooth_on_depth", c.loss.smooth_on_depth);
     v.field("full_res_warp", c.loss.full_res_warp);
     v.field("validity_mask", c.loss.validity_mask);
+    v.field("valid_pixel_mean", c.loss.valid_pixel_mean);
     v.field("disp_norm", c.loss.disp_norm);
     v.choice("padding", c.loss.padding, kPaddingNames);
   });

@@ -215,6 +215,36 @@ TEST(SfmLoss, MinimumReprojectionTakesTheSourcesThatSeeThePixel) {
   EXPECT_NEAR(sfm_loss(s.target, neither, s.K, s.disp, pose_both, {}, o).photometric.item<double>(), 0.0, 1e-9);
 }
 
+TEST(SfmLoss, ValidPixelMeanAveragesEachSourceOverThePixelsItSees) {
+  // A sideways motion that sends a quarter of the target out of the sources:
+  // averaged over all pixels the out-of-view quarter costs 0 and lowers the
+  // loss; averaged over the pixels each source sees it does not.
+  auto s = plane_scene(1);
+  auto pose = s.pose.clone();
+  pose.select(1, 0).select(1, 0).fill_(4.0);   // 16 px of 64
+  pose.select(1, 1).select(1, 0).fill_(-4.0);
+  LossOptions o;
+  o.num_scales = 1;
+  o.smooth_weight = 0;
+  o.validity_mask = true;
+  const auto all = sfm_loss(s.target, s.sources, s.K, s.disp, pose, {}, o);
+  const auto valid = all.valid.select(2, 0);                                   // [B,N,h,w]
+  const auto err = (all.warped - s.target.unsqueeze(1)).abs().mean(2) * valid;  // L1, 0 outside
+  const double seen = valid.mean().item<double>();
+  EXPECT_GT(seen, 0.70);
+  EXPECT_LT(seen, 0.80);
+  EXPECT_NEAR(all.photometric.item<double>(), err.mean({0, 2, 3}).sum().item<double>(), 1e-9);
+  o.valid_pixel_mean = true;
+  const auto mean_seen = sfm_loss(s.target, s.sources, s.K, s.disp, pose, {}, o);
+  EXPECT_NEAR(mean_seen.photometric.item<double>(),
+              (err.sum({0, 2, 3}) / valid.sum({0, 2, 3})).sum().item<double>(), 1e-9);
+  EXPECT_GT(mean_seen.photometric.item<double>(), 1.25 * all.photometric.item<double>());
+  // Where every pixel is seen the two agree: the true, 1 px motion loses one column only.
+  o.automask = true;
+  const double true_motion = sfm_loss(s.target, s.sources, s.K, s.disp, s.pose, {}, o).photometric.item<double>();
+  EXPECT_NEAR(true_motion, 0.0, 1e-9);
+}
+
 TEST(SfmLoss, AutomaskIgnoresPixelsTheUnwarpedSourceExplains) {
   // Static camera, static scene: sources equal the target. A wrong pose makes
   // the warp worse than the identity everywhere, so automasking removes it all.
