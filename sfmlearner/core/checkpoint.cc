@@ -115,7 +115,7 @@ Config checkpoint_config(const std::string& path) {
   auto root = open_checkpoint(path);
   c10::IValue cfg;
   root.read("config", cfg);
-  return parse_config(cfg.toStringRef(), path + kEmbeddedConfigSuffix);
+  return parse_embedded_config(cfg.toStringRef(), path + " (embedded config)");
 }
 
 int64_t checkpoint_step(const std::string& path) {
@@ -132,7 +132,7 @@ TrainedNetworks load_trained_networks(const std::string& path, torch::Device dev
   torch::Tensor step;
   root.read("config", cfg);
   root.read("step", step);
-  t.config = parse_config(cfg.toStringRef(), path + kEmbeddedConfigSuffix);
+  t.config = parse_embedded_config(cfg.toStringRef(), path + " (embedded config)");
   t.step = step.item<int64_t>();
   t.rotation = t.config.loss_options().rotation;
   {

@@ -189,11 +189,7 @@ class Reader {
       fail_key(prefix_ + "." + old_name, "is the old name of " + prefix_ + "." + new_name + ": give one of them");
     }
     field(old_name, value);
-    // A checkpoint's embedded config is what an older version wrote: nothing to fix there.
-    const std::string embedded = kEmbeddedConfigSuffix;
-    const bool is_embedded = origin_.size() >= embedded.size() &&
-                             origin_.compare(origin_.size() - embedded.size(), embedded.size(), embedded) == 0;
-    if (!is_embedded) {
+    if (warn_deprecated_) {
       spdlog::warn("{}: key '{}.{}' is deprecated: call it {}.{}", origin_, prefix_, old_name, prefix_, new_name);
     }
   }
@@ -204,6 +200,8 @@ class Reader {
       if (!seen_top_.count(key)) fail_key(key, "unknown section (expected data, model, loss, optim, train, eval)");
     }
   }
+
+  bool warn_deprecated_ = true;  // false for a checkpoint's embedded config
 
  private:
   [[noreturn]] void fail_key(const std::string& key, const std::string& what) {
@@ -399,7 +397,10 @@ void check_keys(const YAML::Node& node, const std::string& origin, int depth) {
 
 }  // namespace
 
-Config parse_config(const std::string& yaml, const std::string& origin, const std::vector<std::string>& overrides) {
+namespace {
+
+Config parse(const std::string& yaml, const std::string& origin, const std::vector<std::string>& overrides,
+             bool warn_deprecated) {
   YAML::Node root;
   try {
     root = YAML::Load(yaml);
@@ -411,10 +412,21 @@ Config parse_config(const std::string& yaml, const std::string& origin, const st
   for (const auto& o : overrides) apply_override(root, origin, o);
   Config c;
   Reader reader(root, origin);
+  reader.warn_deprecated_ = warn_deprecated;
   visit(c, reader);
   reader.finish();
   c.validate(origin);
   return c;
+}
+
+}  // namespace
+
+Config parse_config(const std::string& yaml, const std::string& origin, const std::vector<std::string>& overrides) {
+  return parse(yaml, origin, overrides, /*warn_deprecated=*/true);
+}
+
+Config parse_embedded_config(const std::string& yaml, const std::string& origin) {
+  return parse(yaml, origin, {}, /*warn_deprecated=*/false);
 }
 
 Config load_config(const std::string& path, const std::vector<std::string>& overrides) {

@@ -123,13 +123,12 @@ struct Config {
 // validates. Unknown keys, wrong types and out-of-range values are errors
 // naming the file and the key path.
 Config load_config(const std::string& path, const std::vector<std::string>& overrides = {});
-// Parses YAML text (for configs embedded in checkpoints); `origin` names it in errors.
-// The origin suffix of a checkpoint's embedded config (checkpoint_config):
-// its deprecated keys are read without a warning.
-inline constexpr const char* kEmbeddedConfigSuffix = " (embedded config)";
-
+// Parses YAML text; `origin` names it in errors.
 Config parse_config(const std::string& yaml, const std::string& origin,
                     const std::vector<std::string>& overrides = {});
+// A checkpoint's embedded config: what an older version wrote, so its
+// deprecated keys are read without a warning (nothing for the user to fix).
+Config parse_embedded_config(const std::string& yaml, const std::string& origin);
 // Every key with its resolved value, as YAML.
 std::string to_yaml(const Config& config);
 

@@ -1,6 +1,8 @@
 #include "sfmlearner/core/config.h"
 
 #include <gtest/gtest.h>
+#include <spdlog/sinks/ringbuffer_sink.h>
+#include <spdlog/spdlog.h>
 
 #include <fstream>
 
@@ -134,6 +136,25 @@ TEST(Config, TheMultipliersOldNamesAreReadAndWrittenAsWidthMult) {
             std::string::npos);
 }
 
+// The warning for an old key name goes to the user's files, not to a
+// checkpoint's embedded config (an older version wrote it; nothing to fix).
+TEST(Config, OldKeyNamesWarnInAUsersFileOnly) {
+  auto sink = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(16);
+  auto previous = spdlog::default_logger();
+  spdlog::set_default_logger(std::make_shared<spdlog::logger>("capture", sink));
+  const auto from_file = parse_config("model: {width: 0.5}\n", "old.yaml");
+  const auto warned = sink->last_formatted();
+  const auto embedded = parse_embedded_config("model: {width: 0.5}\n", "ckpt.pt (embedded config)");
+  const auto after = sink->last_formatted();
+  spdlog::set_default_logger(previous);
+  EXPECT_EQ(from_file.model.width_mult, 0.5);
+  EXPECT_EQ(embedded.model.width_mult, 0.5);
+  ASSERT_EQ(warned.size(), 1u);
+  EXPECT_NE(warned[0].find("old.yaml: key 'model.width' is deprecated: call it model.width_mult"), std::string::npos)
+      << warned[0];
+  EXPECT_EQ(after.size(), 1u);  // nothing more
+}
+
 // Enumerated options read, write and complain from one name table.
 TEST(Config, EnumeratedOptionsUseTheirNameTables) {
   const auto c = parse_config("model: {align: crop, rotation: quaternion}\nloss: {smoothness: edge_aware, padding: border}\n",
@@ -155,6 +176,19 @@ TEST(Config, EnumeratedOptionsUseTheirNameTables) {
             std::string::npos);
   EXPECT_NE(error_of("model: {rotation: axis_angle}\n").find("expected euler or quaternion, got axis_angle"),
             std::string::npos);
+  const auto d = parse_config("optim: {schedule: cosine}\ndata: {on_bad_sample: skip}\n"
+                              "train: {dist_backend: gloo, oracle: depth}\n", "t.yaml");
+  EXPECT_EQ(d.optim.schedule, Schedule::Cosine);
+  EXPECT_EQ(d.data.on_bad_sample, BadSample::Skip);
+  EXPECT_EQ(d.train.dist_backend, DistBackend::Gloo);
+  EXPECT_EQ(d.train.oracle, Oracle::Depth);
+  EXPECT_EQ(to_yaml(parse_config(to_yaml(d), "resolved.yaml")), to_yaml(d));
+  EXPECT_NE(error_of("optim: {schedule: linear}\n").find("key 'optim.schedule': expected constant, step or cosine"),
+            std::string::npos);
+  EXPECT_NE(error_of("train: {oracle: flow}\n").find("key 'train.oracle': expected none, pose or depth, got flow"),
+            std::string::npos);
+  EXPECT_NE(error_of("train: {dist_backend: mpi}\n").find("expected auto, gloo or nccl, got mpi"), std::string::npos);
+  EXPECT_NE(error_of("data: {on_bad_sample: ignore}\n").find("expected fail or skip, got ignore"), std::string::npos);
 }
 
 TEST(Config, ResolvedYamlRoundTrips) {
