@@ -1,7 +1,7 @@
-# sfmlearner demo, the depth model: 5-frame snippets, sized for two CPU cores (its runs: docs/EXPERIMENTS.md).
+# sfmlearner demo, the depth model: 3-frame snippets, as the paper's, sized for two CPU cores (its runs: docs/EXPERIMENTS.md).
 # data.root, train.out_dir and eval.* (the held-out drive and sequence, every 250 steps) are set by the demo.
 data:
-  seq_length: 5
+  seq_length: 3
   height: 64
   width: 208
   num_workers: 1

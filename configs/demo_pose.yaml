@@ -1,5 +1,5 @@
 # sfmlearner demo, the pose model: the depth model's config without automasking, 750 steps (docs/EXPERIMENTS.md).
-# data.* must be the depth model's (the two runs share the snippets); data.root, train.out_dir and eval.* are set by the demo.
+# 5-frame snippets (the pose is scored on them) at the depth model's size; data.root, train.out_dir and eval.* are set by the demo.
 data:
   seq_length: 5
   height: 64

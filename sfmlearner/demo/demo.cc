@@ -158,8 +158,8 @@ DemoResult run_demo(const DemoOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   const fs::path root = fs::absolute(o.out_dir);
   const fs::path world = root / "world_kitti_raw", odom = root / "world_kitti_odometry";
-  const fs::path prepared = root / "prepared", run = root / "run", run_pose = root / "run_pose",
-                 pictures = root / "pictures";
+  const fs::path prepared = root / "prepared", prepared_pose = root / "prepared_pose", run = root / "run",
+                 run_pose = root / "run_pose", pictures = root / "pictures";
   fs::create_directories(pictures);
 
   // The training config first, so a bad config fails before any work.
@@ -185,36 +185,33 @@ DemoResult run_demo(const DemoOptions& o) {
   };
   overrides.insert(overrides.end(), o.overrides.begin(), o.overrides.end());  // the user's --set wins
   const Config config = load_config(o.config, overrides);
-  // Two models, as the paper trains them: the pose model in its own run on
-  // the same snippets, with its own recipe (docs/EXPERIMENTS.md: without
-  // automasking the pose learns within 750 steps; with it, depth does).
-  // By default the pose config is demo_pose.yaml beside --config; a 3-frame
-  // depth model, or a config with none beside it, is one model, as before.
+  // Two models, as the paper trains them: the pose model in its own run,
+  // with its own recipe (docs/EXPERIMENTS.md: without automasking the pose
+  // learns within 750 steps; with it, depth does), on 5-frame snippets; a
+  // depth model of another length trains on its own snippets. By default the
+  // pose config is demo_pose.yaml beside --config; without one, one model.
   bool two_models = o.pose_config != "none";
   const std::string pose_config_path =
       !o.pose_config.empty() ? o.pose_config : (fs::path(o.config).parent_path() / "demo_pose.yaml").string();
-  if (two_models && o.pose_config.empty()) {
-    if (config.data.seq_length != 5) {
-      spdlog::info("demo: a {}-frame depth model: one model, no pose run", config.data.seq_length);
-      two_models = false;
-    } else if (!fs::exists(pose_config_path)) {
-      spdlog::info("demo: no {} beside {}: one model (its own PoseExpNet); --pose-config FILE names a pose run",
-                   pose_config_path, o.config);
-      two_models = false;
-    }
+  if (two_models && o.pose_config.empty() && !fs::exists(pose_config_path)) {
+    spdlog::info("demo: no {} beside {}: one model (its own PoseExpNet); --pose-config FILE names a pose run",
+                 pose_config_path, o.config);
+    two_models = false;
   }
   std::optional<Config> pose_config;
+  bool own_pose_snippets = false;
   if (two_models) {
     auto po = overrides;
     po.insert(po.end(), o.pose_overrides.begin(), o.pose_overrides.end());
     po.push_back("train.out_dir=" + run_pose.string());
+    own_pose_snippets = load_config(pose_config_path, po).data.seq_length != config.data.seq_length;
+    if (own_pose_snippets) po.push_back("data.root=" + prepared_pose.string());
     pose_config = load_config(pose_config_path, po);
     const auto& a = config.data;
     const auto& b = pose_config->data;
-    if (b.seq_length != a.seq_length || b.height != a.height || b.width != a.width) {
-      fail(pose_config_path, "data.seq_length, height and width must be the depth config's (" +
-                              std::to_string(a.seq_length) + " frames at " + std::to_string(a.height) + " x " +
-                              std::to_string(a.width) + "): the two runs train on the same snippets "
+    if (b.height != a.height || b.width != a.width) {
+      fail(pose_config_path, "data.height and width must be the depth config's (" + std::to_string(a.height) +
+                              " x " + std::to_string(a.width) + "): both models are scored at one size "
                               "(--pose-config none: one model)");
     }
     if (b.seq_length != 5) {
@@ -222,36 +219,44 @@ DemoResult run_demo(const DemoOptions& o) {
                              "(--pose-config none: one model)");
     }
   } else if (!o.pose_overrides.empty()) {
-    fail("--pose-set", "a pose run to override, but there is none (--pose-config none, a 3-frame model, or no "
-                       "demo_pose.yaml beside --config)");
+    fail("--pose-set", "a pose run to override, but there is none (--pose-config none, or no demo_pose.yaml "
+                       "beside --config)");
   }
 
   synthesise(o, world, odom);
 
-  PrepareOptions p;
-  p.input_dir = world.string();
-  p.output_dir = prepared.string();
-  p.seq_length = config.data.seq_length;
-  p.height = config.data.height;
-  p.width = config.data.width;
-  p.threads = o.threads;
   const fs::path scenes = root / "test_scenes.txt";
   const std::string test_drive = drive_name(kTestDrive);
   write_file_atomic(scenes.string(), test_drive.substr(0, test_drive.rfind("_sync")) + "\n");  // the scene name
-  p.test_scenes = scenes.string();
-  // Static frames go, as the paper's KITTI preparation does (a stop-and-go
-  // drive stands still in some snippets): by the oxts speed.
-  p.detect_static = StaticDetection::Oxts;
-  char prep_key[256];
-  std::snprintf(prep_key, sizeof(prep_key), "snippets v3 (with true poses): %lld frames at %lldx%lld, static frames by oxts < %.2f m/s\n",
-                static_cast<long long>(p.seq_length), static_cast<long long>(p.width), static_cast<long long>(p.height),
-                p.static_speed_mps);
-  const std::string prepare_key = world_key(o) + prep_key;
-  const bool prepared_ok = stage_is_current(prepared, "prepare_key.txt", prepare_key, "training snippets");
-  const auto ps = prepare(p);
-  if (!prepared_ok) write_file_atomic((prepared / "prepare_key.txt").string(), prepare_key);
-  spdlog::info("demo: {} training snippets ({} new), {} validation, {} static frames dropped", ps.train,
-               ps.snippets_written, ps.val, ps.static_dropped);
+  // Snippets of seq_length frames in `folder`; returns the stage's key.
+  auto prepare_snippets = [&](const fs::path& folder, int64_t seq_length) {
+    PrepareOptions p;
+    p.input_dir = world.string();
+    p.output_dir = folder.string();
+    p.seq_length = seq_length;
+    p.height = config.data.height;
+    p.width = config.data.width;
+    p.threads = o.threads;
+    p.test_scenes = scenes.string();
+    // Static frames go, as the paper's KITTI preparation does (a stop-and-go
+    // drive stands still in some snippets): by the oxts speed.
+    p.detect_static = StaticDetection::Oxts;
+    char prep_key[256];
+    std::snprintf(prep_key, sizeof(prep_key),
+                  "snippets v4 (with true poses and depth): %lld frames at %lldx%lld, static frames by oxts < %.2f m/s\n",
+                  static_cast<long long>(p.seq_length), static_cast<long long>(p.width),
+                  static_cast<long long>(p.height), p.static_speed_mps);
+    const std::string key = world_key(o) + prep_key;
+    const bool prepared_ok = stage_is_current(folder, "prepare_key.txt", key, "training snippets");
+    const auto ps = prepare(p);
+    if (!prepared_ok) write_file_atomic((folder / "prepare_key.txt").string(), key);
+    spdlog::info("demo: {} {}-frame training snippets ({} new), {} validation, {} static frames dropped", ps.train,
+                 seq_length, ps.snippets_written, ps.val, ps.static_dropped);
+    return key;
+  };
+  const std::string prepare_key = prepare_snippets(prepared, config.data.seq_length);
+  const std::string pose_prepare_key =
+      own_pose_snippets ? prepare_snippets(prepared_pose, pose_config->data.seq_length) : prepare_key;
 
   // The run resumes only a run of the same resolved config on the same snippets.
   const std::string run_key = prepare_key + to_yaml(config);
@@ -264,7 +269,7 @@ DemoResult run_demo(const DemoOptions& o) {
   TrainSummary pose_ts = ts;
   std::string pose_ckpt = ckpt;
   if (two_models) {
-    const std::string pose_key = prepare_key + to_yaml(*pose_config);
+    const std::string pose_key = pose_prepare_key + to_yaml(*pose_config);
     TrainRunOptions ptr;
     ptr.resume = stage_is_current(run_pose, "run_key.txt", pose_key, "pose training run") &&
                  !latest_checkpoint(run_pose.string()).empty();
@@ -295,7 +300,7 @@ DemoResult run_demo(const DemoOptions& o) {
   const auto depth = eval::run_eval_depth(ed);
 
   eval::EvalPoseResult pose;
-  const bool pose_model = config.data.seq_length == 5;
+  const bool pose_model = two_models || config.data.seq_length == 5;
   if (pose_model) {
     eval::EvalPoseOptions ep;
     ep.odometry_dir = odom.string();

@@ -81,9 +81,9 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   EXPECT_EQ(k["training"]["start_step"].get<int>(), 0);
 }
 
-// The pose run trains on the depth run's snippets: a pose config of another
-// size is refused before any work, naming the file.
-TEST(DemoCli, PoseConfigMustShareTheDepthRunsSnippets) {
+// Both models are scored at one size: a pose config of another size is
+// refused before any work, naming the file.
+TEST(DemoCli, PoseConfigMustShareTheDepthRunsSize) {
   sfm::testing::TempDir dir;
   const auto pose = (dir / "pose.yaml").string();
   std::ofstream(pose) << "data: {seq_length: 5, height: 128, width: 416}\n";
@@ -91,7 +91,7 @@ TEST(DemoCli, PoseConfigMustShareTheDepthRunsSnippets) {
                                        "/configs/demo.yaml --pose-config " + pose);
   EXPECT_NE(r.exit_code, 0);
   EXPECT_NE(r.output.find("pose.yaml"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("the two runs train on the same snippets"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("both models are scored at one size"), std::string::npos) << r.output;
   EXPECT_FALSE(fs::exists(dir / "demo/world_kitti_raw"));  // nothing synthesised
   const auto stray = sfm::testing::run_cli("demo --out " + (dir / "demo").string() + " --config " + SFM_SOURCE_DIR +
                                            "/configs/demo.yaml --pose-config none --pose-set train.steps=5");
@@ -104,11 +104,13 @@ TEST(DemoCli, PoseConfigMustShareTheDepthRunsSnippets) {
                                          " --pose-set train.steps=5");
   EXPECT_NE(one.exit_code, 0);
   EXPECT_NE(one.output.find("one model (its own PoseExpNet)"), std::string::npos) << one.output;
-  // So is a 3-frame depth model (the pose is scored on 5-frame snippets).
+  // The pose model is scored on 5-frame snippets, whatever the depth model's length.
   const auto three = sfm::testing::run_cli("demo --out " + (dir / "three").string() + " --config " + SFM_SOURCE_DIR +
-                                           "/configs/demo.yaml --set data.seq_length=3 --pose-set train.steps=5");
+                                           "/configs/demo.yaml --set data.seq_length=3 --pose-set data.seq_length=3");
   EXPECT_NE(three.exit_code, 0);
-  EXPECT_NE(three.output.find("a 3-frame depth model: one model, no pose run"), std::string::npos) << three.output;
+  EXPECT_NE(three.output.find("demo_pose.yaml: the pose model is scored on 5-frame snippets"), std::string::npos)
+      << three.output;
+  EXPECT_FALSE(fs::exists(dir / "three/world_kitti_raw"));
 }
 
 }  // namespace
