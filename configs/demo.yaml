@@ -21,7 +21,7 @@ optim:
   batch_size: 4
   lr: 5.0e-4
 train:
-  steps: 2250
+  steps: 3500
   seed: 0
   device: auto
   log_every: 50

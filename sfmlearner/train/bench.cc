@@ -247,20 +247,42 @@ BenchResult run_bench(const BenchOptions& given) {
   return r;
 }
 
+namespace {
+
+// One measure: its JSON key and, for the table, its row label and format
+// (rows with an empty label are shown with the row above them).
+struct Measure {
+  const char* key;
+  const char* label;
+  const char* format;  // printf format of the value in the table
+  double value;
+};
+
+std::vector<Measure> measures(const BenchResult& r) {
+  return {
+      {"train_step_s", "training step (median)", "%.3f s", r.train_step_s},
+      {"step_gflop", "step's convolutions (both networks, forward + backward)", "%.2f GFLOP", r.step_gflop},
+      {"step_gflops_achieved", "", "%.1f GFLOP/s achieved", r.step_gflops},
+      {"depth_forward_ms", "depth inference, batch 1", "%.1f ms", r.depth_ms},
+      {"pose_forward_ms", "pose inference, one snippet", "%.1f ms", r.pose_ms},
+      {"loader_snippets_per_s", "loader", "%.0f snippets/s", r.loader_snippets_per_s},
+      {"peak_rss_mb", "peak resident memory", "%.0f MB", r.peak_rss_mb},
+      {"dispnet_gflop", "DispNet forward", "%.2f GFLOP", r.dispnet_gflop},
+      {"dispnet_gflops_achieved", "", "%.1f GFLOP/s achieved", r.dispnet_gflops},
+      {"conv3x3_gflops", "3x3 conv microbenchmark (256 ch, channels_last)", "%.1f GFLOP/s", r.conv_gflops},
+      {"threads", "threads", "%.0f", static_cast<double>(r.threads)},
+  };
+}
+
+}  // namespace
+
 std::string BenchResult::json() const {
   nlohmann::ordered_json j;
   j["setting"] = setting;
-  j["train_step_s"] = train_step_s;
-  j["step_gflop"] = step_gflop;
-  j["step_gflops_achieved"] = step_gflops;
-  j["depth_forward_ms"] = depth_ms;
-  j["pose_forward_ms"] = pose_ms;
-  j["loader_snippets_per_s"] = loader_snippets_per_s;
-  j["peak_rss_mb"] = peak_rss_mb;
-  j["dispnet_gflop"] = dispnet_gflop;
-  j["dispnet_gflops_achieved"] = dispnet_gflops;
-  j["conv3x3_gflops"] = conv_gflops;
-  j["threads"] = threads;
+  for (const auto& m : measures(*this)) {
+    if (std::string(m.key) == "threads") j[m.key] = threads;
+    else j[m.key] = m.value;
+  }
   if (!profile.empty()) {
     j["profile_total_ms"] = profile_total_ms;
     auto& ops = j["profile"] = nlohmann::ordered_json::array();
@@ -270,19 +292,25 @@ std::string BenchResult::json() const {
 }
 
 std::string BenchResult::table() const {
+  std::string out = "setting: " + setting + "\n\n| measure | value |\n|---|---|\n";
   char b[1024];
-  std::snprintf(b, sizeof(b),
-                "setting: %s\n\n| measure | value |\n|---|---|\n| training step (median) | %.3f s |\n"
-                "| step's convolutions (both networks, forward + backward) | %.2f GFLOP, %.1f GFLOP/s achieved |\n"
-                "| depth inference, batch 1 | %.1f ms |\n| pose inference, one snippet | %.1f ms |\n"
-                "| loader | %s |\n| peak resident memory | %.0f MB |\n"
-                "| DispNet forward | %.2f GFLOP, %.1f GFLOP/s achieved |\n"
-                "| 3x3 conv microbenchmark (256 ch, channels_last) | %.1f GFLOP/s |\n| threads | %d |\n",
-                setting.c_str(), train_step_s, step_gflop, step_gflops, depth_ms, pose_ms,
-                loader_snippets_per_s > 0 ? (std::to_string(static_cast<int>(loader_snippets_per_s)) + " snippets/s").c_str()
-                                          : "(no --data)",
-                peak_rss_mb, dispnet_gflop, dispnet_gflops, conv_gflops, threads);
-  std::string out = b;
+  const auto rows = measures(*this);
+  for (size_t i = 0; i < rows.size(); ++i) {
+    const auto& m = rows[i];
+    std::string value;
+    if (std::string(m.key) == "loader_snippets_per_s" && m.value <= 0) {
+      value = "(no --data)";
+    } else {
+      std::snprintf(b, sizeof(b), m.format, m.value);
+      value = b;
+    }
+    if (*m.label == '\0') continue;  // shown with the row above
+    if (i + 1 < rows.size() && *rows[i + 1].label == '\0') {
+      std::snprintf(b, sizeof(b), rows[i + 1].format, rows[i + 1].value);
+      value += std::string(", ") + b;
+    }
+    out += "| " + std::string(m.label) + " | " + value + " |\n";
+  }
   if (!profile.empty()) {
     std::snprintf(b, sizeof(b), "\none profiled step: %.1f ms of operations (self time, summed over threads)\n\n",
                   profile_total_ms);

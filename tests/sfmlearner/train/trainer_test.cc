@@ -1,9 +1,11 @@
 #include "sfmlearner/core/checkpoint.h"
+#include "sfmlearner/train/bench.h"
 #include "sfmlearner/train/trainer.h"
 
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "sfmlearner/core/error.h"
 #include "tests/synthetic_snippets.h"
@@ -207,6 +209,41 @@ TEST(Trainer, LearningRateSchedules) {
   o.schedule = Schedule::Cosine;
   EXPECT_DOUBLE_EQ(scheduled_lr(o, 100, 0), 1e-3);
   EXPECT_NEAR(scheduled_lr(o, 100, 50), 5e-4, 1e-15);
+}
+
+// bench's table and its JSON come from one list of measures: every number
+// of the one is in the other.
+TEST(Bench, TableAndJsonShowTheSameMeasures) {
+  BenchResult r;
+  r.setting = "tiny";
+  r.train_step_s = 0.125;
+  r.step_gflop = 2.5;
+  r.step_gflops = 20.0;
+  r.depth_ms = 3.26;
+  r.pose_ms = 1.74;
+  r.peak_rss_mb = 321;
+  r.dispnet_gflop = 0.75;
+  r.dispnet_gflops = 9.5;
+  r.conv_gflops = 42.5;
+  r.threads = 2;
+  const auto j = nlohmann::json::parse(r.json());
+  EXPECT_EQ(j["setting"], "tiny");
+  EXPECT_EQ(j["train_step_s"], 0.125);
+  EXPECT_EQ(j["step_gflops_achieved"], 20.0);
+  EXPECT_EQ(j["loader_snippets_per_s"], 0.0);
+  EXPECT_EQ(j["threads"], 2);
+  EXPECT_EQ(j.size(), 12u);
+  const auto table = r.table();
+  for (const char* row : {"| training step (median) | 0.125 s |",
+                          "| step's convolutions (both networks, forward + backward) | 2.50 GFLOP, 20.0 GFLOP/s achieved |",
+                          "| depth inference, batch 1 | 3.3 ms |", "| pose inference, one snippet | 1.7 ms |",
+                          "| loader | (no --data) |", "| peak resident memory | 321 MB |",
+                          "| DispNet forward | 0.75 GFLOP, 9.5 GFLOP/s achieved |",
+                          "| 3x3 conv microbenchmark (256 ch, channels_last) | 42.5 GFLOP/s |", "| threads | 2 |"}) {
+    EXPECT_NE(table.find(row), std::string::npos) << row << "\n" << table;
+  }
+  r.loader_snippets_per_s = 812.4;
+  EXPECT_NE(r.table().find("| loader | 812 snippets/s |"), std::string::npos) << r.table();
 }
 
 }  // namespace
