@@ -111,6 +111,22 @@ void read_network_weights(torch::serialize::InputArchive& root, const std::strin
   if (shapes() != before) fail(path, mismatch);
 }
 
+void read_depth_weights(torch::serialize::InputArchive& root, const std::string& path, models::DispNet& disp_net) {
+  std::vector<std::vector<int64_t>> before;
+  for (const auto& p : disp_net->parameters()) before.push_back(p.sizes().vec());
+  torch::serialize::InputArchive disp;
+  try {
+    root.read("disp_net", disp);
+    disp_net->load(disp);
+  } catch (const c10::Error& e) {
+    fail(path, "the depth network in this checkpoint does not match the config (model.width_mult, "
+               "model.batch_norm): " + std::string(e.what_without_backtrace()).substr(0, 160));
+  }
+  std::vector<std::vector<int64_t>> after;
+  for (const auto& p : disp_net->parameters()) after.push_back(p.sizes().vec());
+  if (after != before) fail(path, "the depth network in this checkpoint does not match the config (model.width_mult, model.batch_norm)");
+}
+
 Config checkpoint_config(const std::string& path) {
   auto root = open_checkpoint(path);
   c10::IValue cfg;

@@ -42,6 +42,8 @@ torch::serialize::InputArchive open_checkpoint(const std::string& path);
 // another shape silently).
 void read_network_weights(torch::serialize::InputArchive& root, const std::string& path, models::DispNet& disp,
                           models::PoseExpNet& pose);
+// DispNet's weights alone (PoseExpNet's, which depend on the snippet length, are not read).
+void read_depth_weights(torch::serialize::InputArchive& root, const std::string& path, models::DispNet& disp);
 
 // The config stored in a checkpoint.
 Config checkpoint_config(const std::string& path);

@@ -89,6 +89,8 @@ void visit(Config& c, Visitor& v) {
     v.field("device", c.train.device);
     v.field("out_dir", c.train.out_dir);
     v.field("init_checkpoint", c.train.init_checkpoint);
+    v.choice("init_networks", c.train.init_networks, kInitNetworksNames);
+    v.field("freeze_depth", c.train.freeze_depth);
     v.field("freeze_pose_from_step", c.train.freeze_pose_from_step);
     v.choice("oracle", c.train.oracle, kOracleNames);
     v.field("oracle_scale", c.train.oracle_scale);

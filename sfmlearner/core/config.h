@@ -17,6 +17,7 @@ namespace sfm {
 enum class BadSample { Fail, Skip };
 enum class Schedule { Constant, Step, Cosine };
 enum class DistBackend { Auto, Gloo, Nccl };
+enum class InitNetworks { Both, Depth };  // what train.init_checkpoint loads
 
 struct DataConfig {
   std::string root;                // prepared folder holding train.txt / val.txt
@@ -74,6 +75,8 @@ struct TrainConfig {
   std::string device = "auto";     // auto | cpu | cuda | cuda:N
   std::string out_dir = "runs/default";
   std::string init_checkpoint;     // start the networks from this checkpoint (fine-tuning)
+  InitNetworks init_networks = InitNetworks::Both;  // both | depth (DispNet alone: any snippet length's checkpoint)
+  bool freeze_depth = false;       // DispNet does not learn (its disparity is a constant of each step)
   int64_t freeze_pose_from_step = 0;  // PoseExpNet stops learning at this step (0: never)
   Oracle oracle = Oracle::None;    // none | pose | depth
   double oracle_scale = 0.05;      // network units per metre of the true translation or depth (depths of 2-200 m at

@@ -36,6 +36,8 @@ inline constexpr NameTable<Schedule, 3> kScheduleNames{
     {{Schedule::Constant, "constant"}, {Schedule::Step, "step"}, {Schedule::Cosine, "cosine"}}};
 inline constexpr NameTable<DistBackend, 3> kDistBackendNames{
     {{DistBackend::Auto, "auto"}, {DistBackend::Gloo, "gloo"}, {DistBackend::Nccl, "nccl"}}};
+inline constexpr NameTable<InitNetworks, 2> kInitNetworksNames{
+    {{InitNetworks::Both, "both"}, {InitNetworks::Depth, "depth"}}};
 inline constexpr NameTable<Oracle, 3> kOracleNames{
     {{Oracle::None, "none"}, {Oracle::Pose, "pose"}, {Oracle::Depth, "depth"}}};
 

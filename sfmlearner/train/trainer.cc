@@ -54,7 +54,15 @@ Trainer::Trainer(Config config, torch::Device device)
       parameters(), torch::optim::AdamOptions(config_.optim.lr)
                         .betas({config_.optim.beta1, config_.optim.beta2})
                         .weight_decay(config_.optim.weight_decay));
-  if (!config_.train.init_checkpoint.empty()) load_checkpoint(config_.train.init_checkpoint, /*weights_only=*/true);
+  if (!config_.train.init_checkpoint.empty()) {
+    if (config_.train.init_networks == InitNetworks::Depth) {
+      auto root = open_checkpoint(config_.train.init_checkpoint);
+      read_depth_weights(root, config_.train.init_checkpoint, disp_net_);
+      disp_net_->to(device_);
+    } else {
+      load_checkpoint(config_.train.init_checkpoint, /*weights_only=*/true);
+    }
+  }
 }
 
 std::vector<torch::Tensor> Trainer::parameters() const {
@@ -91,8 +99,16 @@ std::vector<torch::Tensor> Trainer::oracle_disparities(const Batch& batch) const
 
 StepResult Trainer::compute_losses(const Batch& batch) {
   const int64_t b = batch.target.size(0), n = batch.sources.size(1);
-  const auto disparities = config_.train.oracle == Oracle::Depth ? oracle_disparities(batch)
-                                                                  : disp_net_->forward(batch.target).disparities;
+  std::vector<torch::Tensor> disparities;
+  if (config_.train.oracle == Oracle::Depth) {
+    disparities = oracle_disparities(batch);
+  } else if (config_.train.freeze_depth) {
+    // Frozen: DispNet's disparity is a constant of the step (no graph), so only PoseExpNet learns.
+    torch::NoGradGuard no_grad;
+    disparities = disp_net_->forward(batch.target).disparities;
+  } else {
+    disparities = disp_net_->forward(batch.target).disparities;
+  }
   const auto stacked = batch.sources.reshape({b, 3 * n, batch.target.size(2), batch.target.size(3)});
   models::PoseExpOutput pe;
   if (config_.train.oracle == Oracle::Pose) {
@@ -170,6 +186,9 @@ StepResult Trainer::train_step(const Batch& batch) {
     // Adam skips a parameter without a gradient; a zero one would still move
     // it by its momentum.
     for (auto& p : pose_net_->parameters()) p.mutable_grad() = torch::Tensor();
+  }
+  if (config_.train.freeze_depth || config_.train.oracle == Oracle::Depth) {
+    for (auto& p : disp_net_->parameters()) p.mutable_grad() = torch::Tensor();
   }
   result.terms.total.backward();
   if (gradient_hook) {

@@ -404,5 +404,48 @@ TEST(TrainCli, DepthOracleTrainsThePoseNetworkOnTheTrueDepthFromThePreparedSnipp
       << bad.output;
 }
 
+// train.init_networks: depth starts DispNet from a checkpoint of another
+// snippet length (a 3-frame depth model's, for a 5-frame pose run), and
+// train.freeze_depth keeps it as it was while PoseExpNet learns.
+TEST(TrainCli, APoseRunStartsFromAnotherLengthsDispNetAndCanFreezeIt) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "three", 6, 3, 64, 208);
+  sfm::testing::write_synthetic_snippets(dir / "five", 6, 5, 64, 208);
+  const std::string common = ", height: 64, width: 208, num_workers: 0}\nmodel: {width_mult: 0.25}\n"
+                             "loss: {exp_weight: 0}\noptim: {batch_size: 2}\n"
+                             "train: {steps: 2, device: cpu, log_every: 1, val_every: 0, image_every: 0, "
+                             "checkpoint_every: 2";
+  const auto depth_run = run_cli("train --config " +
+                                 write_config(dir, "data: {root: " + (dir / "three").string() + ", seq_length: 3" +
+                                                       common + "}\n") +
+                                 " --out " + (dir / "depth").string() + " --no-progress");
+  ASSERT_EQ(depth_run.exit_code, 0) << depth_run.output;
+  const auto depth = load_trained_networks((dir / "depth" / "ckpt_00000002.pt").string());
+  const std::string pose_base = "data: {root: " + (dir / "five").string() + ", seq_length: 5" + common +
+                                ", init_checkpoint: " + (dir / "depth" / "ckpt_00000002.pt").string();
+  // Both networks from a 3-frame checkpoint: PoseExpNet's shapes differ, a clear error.
+  const auto both = run_cli("train --config " + write_config(dir, pose_base + "}\n") + " --out " +
+                            (dir / "both").string() + " --no-progress");
+  EXPECT_EQ(both.exit_code, 1);
+  EXPECT_NE(both.output.find("do not match the config"), std::string::npos) << both.output;
+  for (const std::string frozen : {"false", "true"}) {
+    const auto out = dir / ("pose_" + frozen);
+    const auto r = run_cli("train --config " +
+                           write_config(dir, pose_base + ", init_networks: depth, freeze_depth: " + frozen + "}\n") +
+                           " --out " + out.string() + " --no-progress");
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const auto pose = load_trained_networks((out / "ckpt_00000002.pt").string());
+    const auto a = depth.disp->parameters(), b = pose.disp->parameters();
+    ASSERT_EQ(a.size(), b.size());
+    bool same = true;
+    for (size_t k = 0; k < a.size(); ++k) same = same && torch::equal(a[k], b[k]);
+    EXPECT_EQ(same, frozen == "true") << frozen;  // trained on from the 3-frame DispNet, or kept as it was
+    if (frozen == "false") {
+      EXPECT_LT((a[0] - b[0]).abs().max().item<float>(), 0.01f);  // started from it
+    }
+    EXPECT_EQ(pose.pose->parameters()[0].size(1), 15);  // a 5-frame PoseExpNet: 5 x RGB in
+  }
+}
+
 }  // namespace
 }  // namespace sfm
