@@ -1,5 +1,6 @@
-# sfmlearner demo, the pose model: the depth model's config without automasking, 750 steps (docs/EXPERIMENTS.md).
-# 5-frame snippets (the pose is scored on them) at the depth model's size; data.root, train.out_dir and eval.* are set by the demo.
+# sfmlearner demo, the pose model: from the depth model's DispNet, without automasking, a cosine schedule (docs/EXPERIMENTS.md).
+# 5-frame snippets (the pose is scored on them) at the depth model's size; data.root, train.out_dir, eval.* and,
+# with init_networks: depth, init_checkpoint (the depth run's last) are set by the demo.
 data:
   seq_length: 5
   height: 64
@@ -20,8 +21,10 @@ loss:
 optim:
   batch_size: 4
   lr: 5.0e-4
+  schedule: cosine
 train:
   steps: 750
+  init_networks: depth
   seed: 0
   device: auto
   log_every: 50

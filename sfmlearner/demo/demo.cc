@@ -269,7 +269,17 @@ DemoResult run_demo(const DemoOptions& o) {
   TrainSummary pose_ts = ts;
   std::string pose_ckpt = ckpt;
   if (two_models) {
-    const std::string pose_key = pose_prepare_key + to_yaml(*pose_config);
+    // train.init_networks: depth with no checkpoint named: the pose run's
+    // DispNet starts from the depth run's final one (docs/EXPERIMENTS.md:
+    // a formed depth lets the pose learn further), so the pose run is keyed
+    // by the depth run too.
+    std::string depth_origin;
+    if (pose_config->train.init_networks == InitNetworks::Depth && pose_config->train.init_checkpoint.empty()) {
+      pose_config->train.init_checkpoint = ckpt;
+      depth_origin = "DispNet from the depth run: " + run_key;
+      spdlog::info("demo: the pose run starts its DispNet from {}", ckpt);
+    }
+    const std::string pose_key = pose_prepare_key + depth_origin + to_yaml(*pose_config);
     TrainRunOptions ptr;
     ptr.resume = stage_is_current(run_pose, "run_key.txt", pose_key, "pose training run") &&
                  !latest_checkpoint(run_pose.string()).empty();

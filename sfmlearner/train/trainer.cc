@@ -54,6 +54,9 @@ Trainer::Trainer(Config config, torch::Device device)
       parameters(), torch::optim::AdamOptions(config_.optim.lr)
                         .betas({config_.optim.beta1, config_.optim.beta2})
                         .weight_decay(config_.optim.weight_decay));
+  if (config_.train.init_checkpoint.empty() && config_.train.init_networks == InitNetworks::Depth) {
+    spdlog::warn("train.init_networks: depth, but no train.init_checkpoint: DispNet starts untrained");
+  }
   if (!config_.train.init_checkpoint.empty()) {
     if (config_.train.init_networks == InitNetworks::Depth) {
       auto root = open_checkpoint(config_.train.init_checkpoint);
