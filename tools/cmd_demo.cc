@@ -13,8 +13,10 @@ void add_demo_command(CLI::App& app) {
   cmd->add_option("--config", o->config, "Training config")->capture_default_str();
   cmd->add_option("--set", o->overrides, "Override a training config key of both runs, e.g. --set train.steps=300");
   cmd->add_option("--pose-config", o->pose_config,
-                  "The pose model's training config: a second run on the same snippets, whose PoseExpNet is the "
-                  "demo's pose model (default: demo_pose.yaml beside --config; 'none': the depth run's own)");
+                  "The pose model's training config: a second run on 5-frame snippets (its own where the depth "
+                  "model's are of another length), whose PoseExpNet is the demo's pose model; with "
+                  "train.init_networks: depth its DispNet starts from the depth run's (default: demo_pose.yaml "
+                  "beside --config; 'none': the depth run's own)");
   cmd->add_option("--pose-set", o->pose_overrides, "Override a key of the pose run alone (after --set)");
   cmd->add_option("--train-drives", o->train_drives, "Synthetic training drives")->capture_default_str()->check(CLI::Range(1, 50));
   cmd->add_option("--frames", o->frames_per_drive, "Frames per training drive")->capture_default_str()->check(CLI::Range(10, 100000));

@@ -11,7 +11,9 @@ struct DemoOptions {
   std::string out_dir = "demo_out";
   std::string config = "configs/demo.yaml";
   std::vector<std::string> overrides;  // --set for the training config (both runs)
-  // The pose model's config, trained in its own run on the same snippets:
+  // The pose model's config, trained in its own run on 5-frame snippets (its
+  // own where the depth config's are of another length; with
+  // train.init_networks: depth its DispNet starts from the depth run's last):
   // "" = demo_pose.yaml beside `config`; "none" = one model (the depth run's PoseExpNet).
   std::string pose_config;
   std::vector<std::string> pose_overrides;  // --pose-set: the pose run's alone, after --set
