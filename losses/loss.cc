@@ -100,7 +100,8 @@ Tensor explainability_regulariser(const Tensor& logits) {
 
 LossTerms sfm_loss(const Tensor& target, const Tensor& sources, const Tensor& K,
                    const std::vector<Tensor>& disparities, const Tensor& pose,
-                   const std::vector<Tensor>& exp_logits, const LossOptions& opt) {
+                   const std::vector<Tensor>& exp_logits, const LossOptions& opt,
+                   geometry::RotationMode rotation) {
   TORCH_CHECK(target.dim() == 4 && target.size(1) == 3, "target must be [B,3,H,W], got ", target.sizes());
   TORCH_CHECK(sources.dim() == 5 && sources.size(0) == target.size(0) && sources.size(2) == 3 &&
                   sources.size(3) == target.size(2) && sources.size(4) == target.size(3),
@@ -118,7 +119,7 @@ LossTerms sfm_loss(const Tensor& target, const Tensor& sources, const Tensor& K,
   LossTerms terms{zero, zero, zero, zero, {}, {}};
   // All sources are warped in one batched call per scale: [B*N, ...].
   const auto pose_flat = pose.reshape({b * n, 6});
-  const auto src_from_tgt = geometry::pose_vec_to_mat(pose_flat, opt.rotation);
+  const auto src_from_tgt = geometry::pose_vec_to_mat(pose_flat, rotation);
   const auto sources_flat = sources.reshape({b * n, 3, H, W});
   double depth_smooth_weight = opt.smooth_weight;
 

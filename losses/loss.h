@@ -36,7 +36,6 @@ struct LossOptions {
   // et al., CVPR 2018), so the depth's scale cannot drift with the pose's.
   double disp_norm = 0;
   geometry::Padding padding = geometry::Padding::Zeros;
-  geometry::RotationMode rotation = geometry::RotationMode::Euler;
 };
 
 // Every term by name, so logs show each one. Scalars unless noted.
@@ -55,11 +54,14 @@ struct LossTerms {
 
 // target [B,3,H,W] and sources [B,N,3,H,W] in [-1, 1]; K [B,3,3] at full
 // resolution; disparities: the network's scales, full resolution first,
-// [B,1,H/2^s,W/2^s]; pose [B,N,6] target -> source; exp_logits: empty, or
+// [B,1,H/2^s,W/2^s]; pose [B,N,6] target -> source, translation then the
+// rotation encoded as `rotation` says (the pose network's model.rotation: an
+// encoding of the pose, not an option of the loss); exp_logits: empty, or
 // [B,2N,h_s,w_s] per scale.
 LossTerms sfm_loss(const torch::Tensor& target, const torch::Tensor& sources, const torch::Tensor& K,
                    const std::vector<torch::Tensor>& disparities, const torch::Tensor& pose,
-                   const std::vector<torch::Tensor>& exp_logits, const LossOptions& options);
+                   const std::vector<torch::Tensor>& exp_logits, const LossOptions& options,
+                   geometry::RotationMode rotation = geometry::RotationMode::Euler);
 
 // Building blocks, exposed for tests and for users composing their own loss.
 

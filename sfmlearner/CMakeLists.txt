@@ -39,7 +39,7 @@ sfm_stage(sfm_data
   PUBLIC sfm_io
   PRIVATE spdlog::spdlog)
 sfm_stage(sfm_synth
-  SOURCES synth/synth.cc
+  SOURCES synth/synth.cc synth/kitti_writers.cc
   PUBLIC sfm_io
   PRIVATE spdlog::spdlog)
 sfm_stage(sfm_deploy

@@ -30,7 +30,7 @@ sfm_test(losses_test LIBS sfm_losses SOURCES losses/loss_test.cc losses/ssim_tes
 
 if(SFM_BUILD_APP)
   sfm_test(kitti_test LIBS sfmlearner SOURCES sfmlearner/io/kitti_test.cc)
-  sfm_test(config_test LIBS sfmlearner spdlog::spdlog SOURCES sfmlearner/core/config_test.cc)
+  sfm_test(config_test LIBS sfmlearner spdlog::spdlog SOURCES sfmlearner/core/config_test.cc sfmlearner/core/error_test.cc)
   sfm_test(dataset_test LIBS sfmlearner SOURCES sfmlearner/data/dataset_test.cc)
   sfm_test(metrics_test LIBS sfmlearner SOURCES sfmlearner/metrics/metrics_test.cc)
   sfm_test(make3d_test LIBS sfmlearner ${SFM_MATIO_LIB} SOURCES sfmlearner/eval/make3d_test.cc)

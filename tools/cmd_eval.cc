@@ -15,12 +15,9 @@ void add_eval_depth_command(CLI::App& app) {
                                                "median scaling, seven metrics");
   cmd->add_option("--kitti-dir", o->kitti_dir, "KITTI raw root (date folders)")->required();
   cmd->add_option("--test-files", o->test_files, "Test list, e.g. splits/eigen/test_files.txt")->required();
-  auto* model = cmd->add_option("--model", o->checkpoint, "depth.pt from `sfmlearner export`");
-  auto* ckpt = cmd->add_option("--checkpoint", o->checkpoint, "Or a training checkpoint (ckpt_<step>.pt or best.pt)");
-  ckpt->excludes(model);
-  cmd->add_option("--predictions", o->predictions, "Or an [N,H,W] float32 .npy of depths, one per test line")
-      ->excludes(model)
-      ->excludes(ckpt);
+  add_model_options(cmd, o->model, "depth.pt",
+                    cmd->add_option("--predictions", o->predictions,
+                                    "Or an [N,H,W] float32 .npy of depths, one per test line"));
   cmd->add_option("--max-depth", o->protocol.max_depth, "Depth cap: 80 (upper half of Table 1) or 50")->capture_default_str();
   cmd->add_option("--min-depth", o->protocol.min_depth, "Minimum valid depth")->capture_default_str();
   cmd->add_option("--gt", *gt, "Ground-truth depth: vel-depth (velodyne x, the reference; default) or cam-z (the port)")
@@ -49,12 +46,9 @@ void add_eval_pose_command(CLI::App& app) {
                                               "mean-odometry baseline, chained-trajectory KITTI errors");
   cmd->add_option("--odometry-dir", o->odometry_dir, "Folder holding sequences/NN/ and poses/NN.txt")->required();
   cmd->add_option("--sequence", o->sequence, "Sequence")->capture_default_str();
-  auto* model = cmd->add_option("--model", o->checkpoint, "pose.pt from `sfmlearner export`, taking --seq-length frames");
-  auto* ckpt = cmd->add_option("--checkpoint", o->checkpoint, "Or a training checkpoint of such a model");
-  ckpt->excludes(model);
-  cmd->add_option("--predictions", o->predictions, "Or a folder of TUM snippet files (000000.txt, ...)")
-      ->excludes(model)
-      ->excludes(ckpt);
+  add_model_options(cmd, o->model, "pose.pt (taking --seq-length frames)",
+                    cmd->add_option("--predictions", o->predictions,
+                                    "Or a folder of TUM snippet files (000000.txt, ...)"));
   cmd->add_option("--seq-length", o->seq_length, "Frames per snippet")->capture_default_str();
   cmd->add_option("--write-gt-snippets", o->write_gt_snippets, "Write the ground-truth snippets (TUM format) here");
   cmd->add_option("--out", o->out_dir,
@@ -62,7 +56,7 @@ void add_eval_pose_command(CLI::App& app) {
   cmd->add_option("--name", o->name, "Row name in the table")->capture_default_str();
   cmd->callback([o] {
     const auto r = eval::run_eval_pose(*o);
-    if (o->checkpoint.empty() && o->predictions.empty()) {
+    if (o->model.empty() && o->predictions.empty()) {
       std::printf("wrote %lld ground-truth snippets to %s\n", static_cast<long long>(r.snippets),
                   o->write_gt_snippets.c_str());
       return;
@@ -77,13 +71,9 @@ void add_eval_make3d_command(CLI::App& app) {
                                                 "median scaling, four metrics");
   cmd->add_option("--make3d-dir", o->make3d_dir, "Folder holding Test134/img-*.jpg and Gridlaserdata/depth_sph_corr-*.mat")
       ->required();
-  auto* model = cmd->add_option("--model", o->model, "depth.pt from `sfmlearner export`");
-  auto* ckpt = cmd->add_option("--checkpoint", o->model, "Or a training checkpoint");
-  ckpt->excludes(model);
-  cmd->add_option("--predictions", o->predictions,
-                  "Or an [N,H,W] float32 .npy of depths for the cropped images, sorted by image name")
-      ->excludes(model)
-      ->excludes(ckpt);
+  add_model_options(cmd, o->model, "depth.pt",
+                    cmd->add_option("--predictions", o->predictions,
+                                    "Or an [N,H,W] float32 .npy of depths for the cropped images, sorted by image name"));
   cmd->add_option("--max-depth", o->max_depth, "Errors only where the laser depth is below this")->capture_default_str();
   cmd->add_option("--out", o->out_dir, "Write per_image.csv, summary.md and summary.json here");
   cmd->add_option("--name", o->name, "Row name in the table")->capture_default_str();

@@ -7,31 +7,18 @@
 
 namespace sfm::tools {
 
-namespace {
-// --model and --checkpoint name the same thing (the predictor tells which from the file).
-void add_model_options(CLI::App* cmd, std::string& model, std::string& checkpoint, const char* what) {
-  auto* m = cmd->add_option("--model", model, std::string(what) + " exported by `sfmlearner export`");
-  auto* c = cmd->add_option("--checkpoint", checkpoint, "Or a training checkpoint (ckpt_<step>.pt or best.pt)");
-  m->excludes(c);
-}
-std::string pick(const std::string& model, const std::string& checkpoint) {
-  return model.empty() ? checkpoint : model;
-}
-}  // namespace
-
 void add_infer_command(CLI::App& app) {
   auto* infer = app.add_subcommand("infer", "Run a trained model: depth from images or video, or a trajectory");
   infer->require_subcommand(1);
 
   struct DepthArgs {
     InferDepthOptions o;
-    std::string model, checkpoint;
     bool no_npy = false, no_png16 = false, no_video = false, no_progress = false;
   };
   auto d = std::make_shared<DepthArgs>();
   auto* depth = infer->add_subcommand("depth", "Depth of every frame: magma disparity PNG, depth .npy and 16-bit PNG, "
                                                "and for video an MP4 of input and depth side by side");
-  add_model_options(depth, d->model, d->checkpoint, "depth.pt");
+  add_model_options(depth, d->o.model, "depth.pt");
   depth->add_option("--input", d->o.input, "An image, a folder of images, a glob ('dir/*.png'), a video file or a camera index")
       ->required();
   depth->add_option("--out", d->o.out_dir, "Output folder")->required();
@@ -41,7 +28,6 @@ void add_infer_command(CLI::App& app) {
   depth->add_flag("--no-video", d->no_video, "Do not write depth.mp4 for video input");
   depth->add_flag("--no-progress", d->no_progress, "No progress bar");
   depth->callback([d] {
-    d->o.model = pick(d->model, d->checkpoint);
     d->o.write_npy = !d->no_npy;
     d->o.write_png16 = !d->no_png16;
     d->o.write_video = !d->no_video;
@@ -53,13 +39,12 @@ void add_infer_command(CLI::App& app) {
 
   struct PoseArgs {
     InferPoseOptions o;
-    std::string model, checkpoint;
     bool no_progress = false;
   };
   auto p = std::make_shared<PoseArgs>();
   auto* pose = infer->add_subcommand("pose", "A trajectory from a frame sequence: snippets along it, motions chained, "
                                              "KITTI and TUM files and a top-view plot");
-  add_model_options(pose, p->model, p->checkpoint, "pose.pt");
+  add_model_options(pose, p->o.model, "pose.pt");
   pose->add_option("--input", p->o.input, "A folder of frames, a glob or a video file")->required();
   pose->add_option("--out", p->o.out_dir, "Output folder")->required();
   pose->add_option("--gt", p->o.gt,
@@ -69,7 +54,6 @@ void add_infer_command(CLI::App& app) {
   pose->add_option("--max-frames", p->o.max_frames, "Stop after this many frames (0: all)")->capture_default_str();
   pose->add_flag("--no-progress", p->no_progress, "No progress bar");
   pose->callback([p] {
-    p->o.model = pick(p->model, p->checkpoint);
     p->o.progress = !p->no_progress;
     const auto r = run_infer_pose(p->o);
     std::printf("%lld frames, %lld snippets at %.1f frames/s -> %s\n", static_cast<long long>(r.frames),

@@ -6,12 +6,15 @@ namespace sfm::tools {
 
 void add_synth_command(CLI::App& app) {
   auto o = std::make_shared<synth::SynthOptions>();
+  auto layout = std::make_shared<std::string>(name_of(o->layout, synth::kLayoutNames));
   auto* cmd = app.add_subcommand("synth", "Generate a synthetic driving sequence with exact depth and poses, "
                                           "in the KITTI raw or KITTI odometry layout");
   cmd->add_option("--out", o->out_dir, "Output root (KITTI raw: date folders; odometry: sequences/ and poses/)")->required();
-  cmd->add_option("--layout", o->layout, "kitti_raw or kitti_odometry")
+  std::vector<std::string> layouts;
+  for (const auto& n : synth::kLayoutNames) layouts.push_back(n.name);
+  cmd->add_option("--layout", *layout, names_listed(synth::kLayoutNames))
       ->capture_default_str()
-      ->check(CLI::IsMember({"kitti_raw", "kitti_odometry"}));
+      ->check(CLI::IsMember(layouts));
   cmd->add_option("--trajectory", o->trajectory,
                   "straight, curved, stop_and_go, drive (seeded: speeds 0 to --speed with stops, "
                   "accelerations, bends and turns), or a KITTI odometry poses file (e.g. poses/09.txt)")
@@ -34,7 +37,8 @@ void add_synth_command(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(1, 8));
   cmd->add_option("--threads", o->threads, "Worker threads")->capture_default_str()->check(CLI::Range(1, 256));
-  cmd->callback([o] {
+  cmd->callback([o, layout] {
+    o->layout = *value_of(*layout, synth::kLayoutNames);
     const auto s = synth::generate(*o);
     std::printf("synthesised %lld frames into %s (%.3f s per frame with %d threads)\n",
                 static_cast<long long>(s.frames), s.drive_dir.c_str(), s.seconds_per_frame, o->threads);

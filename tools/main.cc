@@ -8,8 +8,11 @@
 #include <cstdlib>
 #include <thread>
 
+#include <algorithm>
 #include <cstdio>
 #include <exception>
+#include <map>
+#include <vector>
 
 #include "sfmlearner/core/error.h"
 #include "tools/commands.h"
@@ -19,6 +22,29 @@ namespace {
 // LibTorch's messages carry a C++ backtrace after the first line; a user
 // needs the first line only.
 std::string first_line(const std::string& s) { return s.substr(0, s.find('\n')); }
+
+// The library's option errors name its structs' fields; here each becomes
+// the flag of the running subcommand that sets it (seq_length: --seq-length,
+// out_dir: --out), or stays the field's name where the subcommand has no such
+// flag (the demo calling synth, say).
+std::string with_flags(const CLI::App& app, const sfm::OptionError& e) {
+  std::vector<const CLI::App*> chain{&app};
+  while (!chain.back()->get_subcommands().empty()) chain.push_back(chain.back()->get_subcommands().front());
+  return e.message([&](const std::string& field) {
+    static const std::map<std::string, std::string> kFlagOf = {
+        {"out_dir", "--out"}, {"output_dir", "--output"}, {"input_dir", "--input"}, {"hfov_deg", "--hfov"}};
+    const auto it = kFlagOf.find(field);
+    std::string flag = it != kFlagOf.end() ? it->second : "--" + field;
+    if (it == kFlagOf.end()) std::replace(flag.begin(), flag.end(), '_', '-');
+    for (auto a = chain.rbegin(); a != chain.rend(); ++a) {
+      if ((*a)->get_option_no_throw(flag) == nullptr) continue;
+      // --model and --checkpoint both set the one field `model`.
+      if (flag == "--model" && (*a)->get_option_no_throw("--checkpoint")) return std::string("--model or --checkpoint");
+      return flag;
+    }
+    return field;
+  });
+}
 
 }  // namespace
 
@@ -68,6 +94,9 @@ int main(int argc, char** argv) {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
+  } catch (const sfm::OptionError& e) {
+    std::fprintf(stderr, "error: %s\n", with_flags(app, e).c_str());
+    return 1;
   } catch (const sfm::Error& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 1;

@@ -150,7 +150,7 @@ TrainedNetworks load_trained_networks(const std::string& path, torch::Device dev
   root.read("step", step);
   t.config = parse_embedded_config(cfg.toStringRef(), path + " (embedded config)");
   t.step = step.item<int64_t>();
-  t.rotation = t.config.loss_options().rotation;
+  t.rotation = t.config.model.rotation;
   {
     // Building the networks draws their initial weights from the global RNG,
     // which the caller's own sequence should not notice: restored after.

@@ -247,21 +247,21 @@ class Writer {
 void apply_override(YAML::Node& root, const std::string& origin, const std::string& assignment) {
   const auto eq = assignment.find('=');
   if (eq == std::string::npos || eq == 0) {
-    throw Error(origin + ": --set expects key.path=value, got '" + assignment + "'");
+    throw Error(origin + ": override '" + assignment + "': expected key.path=value");
   }
   const std::string path = assignment.substr(0, eq);
   YAML::Node value;
   try {
     value = YAML::Load(assignment.substr(eq + 1));
   } catch (const YAML::Exception& e) {
-    throw Error(origin + ": --set " + path + ": cannot parse value: " + e.msg);
+    throw Error(origin + ": override of " + path + ": cannot parse value: " + e.msg);
   }
   std::vector<std::string> parts;
   std::stringstream ss(path);
   std::string part;
   while (std::getline(ss, part, '.')) parts.push_back(part);
   if (parts.size() != 2 || parts[0].empty() || parts[1].empty()) {
-    throw Error(origin + ": --set " + path + ": expected section.key (for example optim.lr)");
+    throw Error(origin + ": override of " + path + ": expected section.key (for example optim.lr)");
   }
   if (!root[parts[0]] || root[parts[0]].IsNull()) root[parts[0]] = YAML::Node(YAML::NodeType::Map);
   for (const auto& r : kRenamedKeys) {
@@ -366,11 +366,7 @@ models::PoseExpNetOptions Config::posexpnet_options() const {
   return o;
 }
 
-losses::LossOptions Config::loss_options() const {
-  losses::LossOptions o = loss;
-  o.rotation = model.rotation;
-  return o;
-}
+losses::LossOptions Config::loss_options() const { return loss; }
 
 namespace {
 

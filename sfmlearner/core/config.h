@@ -10,13 +10,13 @@
 #include "losses/loss.h"
 #include "models/dispnet.h"
 #include "models/posexpnet.h"
+#include "sfmlearner/core/dist_backend.h"
 
 namespace sfm {
 
 // The enumerated options' values (their names: core/names.h).
 enum class BadSample { Fail, Skip };
 enum class Schedule { Constant, Step, Cosine };
-enum class DistBackend { Auto, Gloo, Nccl };
 enum class InitNetworks { Both, Depth };  // what train.init_checkpoint loads
 
 struct DataConfig {
@@ -45,8 +45,8 @@ struct ModelConfig {
 };
 
 // The loss module's own options (losses/loss.h: the fields, their defaults and
-// meaning), and when automasking starts. Its `rotation` is model.rotation's
-// (Config::loss_options() sets it); the YAML loss section does not list it.
+// meaning), and when automasking starts. How the pose's rotation is encoded is
+// the pose network's (model.rotation), given to the loss beside the pose.
 struct LossConfig : losses::LossOptions {
   int64_t automask_from_step = 0;  // automasking starts at this step (0: from the first)
 };

@@ -3,26 +3,14 @@
 // from here.
 #pragma once
 
-#include <array>
-#include <cstddef>
-#include <optional>
-#include <string>
-
 #include "geometry/transforms.h"
 #include "geometry/warp.h"
 #include "losses/loss.h"
 #include "models/blocks.h"
 #include "sfmlearner/core/config.h"
+#include "sfmlearner/core/name_table.h"
 
 namespace sfm {
-
-template <class E>
-struct Named {
-  E value;
-  const char* name;
-};
-template <class E, size_t N>
-using NameTable = std::array<Named<E>, N>;
 
 inline constexpr NameTable<models::Align, 2> kAlignNames{{{models::Align::Resize, "resize"}, {models::Align::Crop, "crop"}}};
 inline constexpr NameTable<geometry::RotationMode, 2> kRotationNames{
@@ -40,27 +28,5 @@ inline constexpr NameTable<InitNetworks, 2> kInitNetworksNames{
     {{InitNetworks::Both, "both"}, {InitNetworks::Depth, "depth"}}};
 inline constexpr NameTable<Oracle, 3> kOracleNames{
     {{Oracle::None, "none"}, {Oracle::Pose, "pose"}, {Oracle::Depth, "depth"}}};
-
-template <class E, size_t N>
-const char* name_of(E value, const NameTable<E, N>& table) {
-  for (const auto& n : table)
-    if (n.value == value) return n.name;
-  return "?";
-}
-
-template <class E, size_t N>
-std::optional<E> value_of(const std::string& name, const NameTable<E, N>& table) {
-  for (const auto& n : table)
-    if (name == n.name) return n.value;
-  return std::nullopt;
-}
-
-// "a, b or c"
-template <class E, size_t N>
-std::string names_listed(const NameTable<E, N>& table) {
-  std::string s;
-  for (size_t i = 0; i < N; ++i) s += (i == 0 ? "" : i + 1 == N ? " or " : ", ") + std::string(table[i].name);
-  return s;
-}
 
 }  // namespace sfm

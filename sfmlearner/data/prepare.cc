@@ -484,7 +484,7 @@ PrepareSummary prepare_video(const PrepareOptions& o) {
         const double f = full_w / 2.0 / std::tan(v.hfov_deg * M_PI / 360.0);
         K << f, 0, (full_w - 1) / 2.0, 0, f, (full_h - 1) / 2.0, 0, 0, 1;
       } else {
-        throw Error("--dataset video needs intrinsics: --fx (with --fy, --cx, --cy), --cam-file or --hfov");
+        throw OptionError("{dataset} video needs intrinsics: {fx} (with {fy}, {cx}, {cy}), {cam_file} or {hfov_deg}");
       }
       have_K = true;
     }
@@ -519,7 +519,7 @@ PrepareSummary prepare_video(const PrepareOptions& o) {
   }
   if (o.progress && ::isatty(2)) std::fprintf(stderr, "\n");
   if (summary.frames < o.seq_length) {
-    fail(input.string(), "only " + std::to_string(summary.frames) + " frames (after --every), fewer than --seq-length");
+    throw OptionError(input.string() + ": only " + std::to_string(summary.frames) + " frames (after {every}), fewer than {seq_length}");
   }
   summary.drives = summary.sequences = 1;
   write_split_lists(o, snippets, summary);
@@ -560,8 +560,8 @@ std::vector<bool> detect_static_by_flow(const std::vector<std::string>& frames, 
 
 PrepareSummary prepare(const PrepareOptions& o) {
   PrepareSummary summary;
-  if (o.seq_length < 3 || o.seq_length % 2 == 0) throw Error("--seq-length must be odd and >= 3, got " + std::to_string(o.seq_length));
-  if (o.height < 16 || o.width < 16) throw Error("--height/--width must be >= 16");
+  if (o.seq_length < 3 || o.seq_length % 2 == 0) throw OptionError("{seq_length} must be odd and >= 3, got " + std::to_string(o.seq_length));
+  if (o.height < 16 || o.width < 16) throw OptionError("{height} and {width} must be >= 16");
   ensure_writable_folder(o.output_dir);
   std::error_code ec;
   if (o.dataset != "video" && !fs::is_directory(o.input_dir, ec)) fail(o.input_dir, "input folder not found");
@@ -580,7 +580,7 @@ PrepareSummary prepare(const PrepareOptions& o) {
   } else if (o.dataset == "video") {
     return prepare_video(o);
   } else {
-    throw Error("--dataset: unknown dataset '" + o.dataset + "' (expected kitti_raw_eigen, kitti_odom, cityscapes or video)");
+    throw OptionError("{dataset}: unknown dataset '" + o.dataset + "' (expected kitti_raw_eigen, kitti_odom, cityscapes or video)");
   }
   summary.sequences = static_cast<int64_t>(seqs.size());
   fs::create_directories(o.output_dir, ec);

@@ -111,7 +111,7 @@ void synthesise(const DemoOptions& o, const fs::path& world, const fs::path& odo
   if (!odom_ok) {
     auto q = base();
     q.out_dir = odom.string();
-    q.layout = "kitti_odometry";
+    q.layout = synth::Layout::KittiOdometry;
     q.sequence = "00";
     q.seed = 2000;
     q.frames = o.odometry_frames;
@@ -305,7 +305,7 @@ DemoResult run_demo(const DemoOptions& o) {
   ed.kitti_dir = world.string();
   ed.test_files = (root / "test_files.txt").string();
   ed.train_files = (root / "train_files.txt").string();
-  ed.checkpoint = ckpt;
+  ed.model = ckpt;
   ed.out_dir = (root / "eval_depth").string();
   const auto depth = eval::run_eval_depth(ed);
 
@@ -315,7 +315,7 @@ DemoResult run_demo(const DemoOptions& o) {
     eval::EvalPoseOptions ep;
     ep.odometry_dir = odom.string();
     ep.sequence = "00";
-    ep.checkpoint = pose_ckpt;
+    ep.model = pose_ckpt;
     ep.out_dir = (root / "eval_pose").string();
     ep.seq_length = 5;
     pose = eval::run_eval_pose(ep);

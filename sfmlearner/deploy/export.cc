@@ -135,7 +135,7 @@ ScriptedModel load_exported_model(const std::string& path, const torch::Device& 
   s.meta_json = extra[kModelMetaFile];
   if (s.meta_json.empty()) {
     fail(path, "a TorchScript archive without sfmlearner.json: not written by `sfmlearner export` "
-               "(a training checkpoint is given with --checkpoint)");
+               "(or a training checkpoint: it holds sfmlearner's checkpoint format)");
   }
   json j;
   try {

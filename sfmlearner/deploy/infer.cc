@@ -92,7 +92,7 @@ std::vector<Eigen::Matrix4d> ground_truth_poses(const std::string& gt) {
 }  // namespace
 
 FrameSource::FrameSource(const std::string& input) : input_(input) {
-  if (input.empty()) throw Error("--input: give an image, a folder, a glob, a video file or a camera index");
+  if (input.empty()) throw OptionError("{input}: give an image, a folder, a glob, a video file or a camera index");
   if (input.find_first_of("*?[") != std::string::npos && !fs::exists(input)) {
     glob_t g{};
     const int rc = ::glob(input.c_str(), 0, nullptr, &g);
@@ -143,8 +143,8 @@ bool FrameSource::next(cv::Mat& frame, std::string& name) {
 }
 
 InferDepthResult run_infer_depth(const InferDepthOptions& o) {
-  if (o.model.empty()) throw Error("infer depth: give --model depth.pt or --checkpoint ckpt.pt");
-  if (o.out_dir.empty()) throw Error("infer depth: give --out DIR");
+  if (o.model.empty()) throw OptionError("infer depth: give {model} (an exported depth.pt or a training checkpoint)");
+  if (o.out_dir.empty()) throw OptionError("infer depth: give {out_dir}");
   ensure_writable_folder(o.out_dir);
   DepthPredictor predictor(o.model);
   FrameSource source(o.input);
@@ -199,12 +199,12 @@ InferDepthResult run_infer_depth(const InferDepthOptions& o) {
 }
 
 InferPoseResult run_infer_pose(const InferPoseOptions& o) {
-  if (o.model.empty()) throw Error("infer pose: give --model pose.pt or --checkpoint ckpt.pt");
-  if (o.out_dir.empty()) throw Error("infer pose: give --out DIR");
+  if (o.model.empty()) throw OptionError("infer pose: give {model} (an exported pose.pt or a training checkpoint)");
+  if (o.out_dir.empty()) throw OptionError("infer pose: give {out_dir}");
   ensure_writable_folder(o.out_dir);
   PoseEstimator net(o.model);
   net.set_compute_masks(o.masks);
-  if (o.masks && !net.has_masks()) fail(o.model, "--masks: this model has no explainability masks");
+  if (o.masks && !net.has_masks()) throw OptionError(o.model + ": {masks}: this model has no explainability masks");
   FrameSource source(o.input);
   const int L = static_cast<int>(net.seq_length());
   fs::create_directories(o.out_dir);

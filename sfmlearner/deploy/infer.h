@@ -35,7 +35,7 @@ class FrameSource {
 };
 
 struct InferDepthOptions {
-  std::string model;   // depth.pt (export) or a training checkpoint
+  std::string model;   // an exported depth.pt or a training checkpoint (the file tells which)
   std::string input;   // image, folder, glob, video file or camera index
   std::string out_dir;
   int64_t max_frames = 0;  // 0: all (a camera runs until max_frames or forever)
@@ -56,7 +56,7 @@ struct InferDepthResult {
 InferDepthResult run_infer_depth(const InferDepthOptions& options);
 
 struct InferPoseOptions {
-  std::string model;   // pose.pt (export) or a training checkpoint
+  std::string model;   // an exported pose.pt or a training checkpoint (the file tells which)
   std::string input;   // folder, glob or video
   std::string out_dir;
   std::string gt;      // optional: a KITTI poses file, or a KITTI raw drive folder (its oxts/)

@@ -42,8 +42,9 @@ void progress(const char* what, size_t i, size_t n) {
 
 EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
-  if (static_cast<int>(!o.checkpoint.empty()) + static_cast<int>(!o.predictions.empty()) + static_cast<int>(o.model != nullptr) != 1) {
-    throw Error("eval-depth: give exactly one of --model, --checkpoint or --predictions");
+  if (static_cast<int>(!o.model.empty()) + static_cast<int>(!o.predictions.empty()) + static_cast<int>(o.network != nullptr) != 1) {
+    throw OptionError("eval-depth: give exactly one of {model} (an exported model or a training checkpoint), "
+                      "{predictions} or a network in memory");
   }
   EvalDepthResult r;
   // All lines (for --predictions indexing), then the present ones.
@@ -63,8 +64,8 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
                               " (one per line of " + o.test_files + ")");
     }
   }
-  std::shared_ptr<DepthPredictor> model = o.model;
-  if (!o.checkpoint.empty()) model = std::make_shared<DepthPredictor>(o.checkpoint);
+  std::shared_ptr<DepthPredictor> model = o.network;
+  if (!o.model.empty()) model = std::make_shared<DepthPredictor>(o.model);
 
   // Optional baseline: the mean ground-truth depth map of a training list.
   cv::Mat mean_map;
@@ -191,13 +192,14 @@ std::vector<std::string> sequence_images(const fs::path& dir) {
 EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
   if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
   if (!o.write_gt_snippets.empty()) ensure_writable_folder(o.write_gt_snippets);
-  const int given = static_cast<int>(!o.checkpoint.empty()) + static_cast<int>(!o.predictions.empty()) +
-                    static_cast<int>(o.model != nullptr);
+  const int given = static_cast<int>(!o.model.empty()) + static_cast<int>(!o.predictions.empty()) +
+                    static_cast<int>(o.network != nullptr);
   const bool gt_only = given == 0 && !o.write_gt_snippets.empty();
   if (!gt_only && given != 1) {
-    throw Error("eval-pose: give exactly one of --model, --checkpoint or --predictions (or only --write-gt-snippets)");
+    throw OptionError("eval-pose: give exactly one of {model} (an exported model or a training checkpoint), "
+                      "{predictions} or a network in memory (or only {write_gt_snippets})");
   }
-  if (o.seq_length < 2) throw Error("eval-pose: --seq-length must be >= 2");
+  if (o.seq_length < 2) throw OptionError("eval-pose: {seq_length} must be >= 2");
   EvalPoseResult r;
   const fs::path root(o.odometry_dir);
   const std::string poses_file = (root / "poses" / (o.sequence + ".txt")).string();
@@ -237,15 +239,15 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
   }
 
   std::vector<std::vector<Eigen::Matrix4d>> pred(gt.size());
-  const bool predicted_here = !o.checkpoint.empty() || o.model;
+  const bool predicted_here = !o.model.empty() || o.network;
   if (predicted_here) {
-    std::shared_ptr<PoseEstimator> model = o.model;
-    if (!model) model = std::make_shared<PoseEstimator>(o.checkpoint);
+    std::shared_ptr<PoseEstimator> model = o.network;
+    if (!model) model = std::make_shared<PoseEstimator>(o.model);
     PoseEstimator& net = *model;
     if (net.seq_length() != o.seq_length) {
-      throw Error((o.checkpoint.empty() ? std::string("the pose network") : o.checkpoint) + ": the model takes " +
-                  std::to_string(net.seq_length()) + "-frame snippets, but --seq-length is " +
-                  std::to_string(o.seq_length));
+      throw OptionError((o.model.empty() ? std::string("the pose network") : o.model) + ": the model takes " +
+                        std::to_string(net.seq_length()) + "-frame snippets, but {seq_length} is " +
+                        std::to_string(o.seq_length));
     }
     const auto images = sequence_images(image_dir);
     std::deque<cv::Mat> window;

@@ -23,9 +23,9 @@ nlohmann::json depth_metrics_json(const DepthMetrics& m);
 struct EvalDepthOptions {
   std::string kitti_dir;
   std::string test_files;
-  std::string checkpoint;        // a training checkpoint or an exported depth.pt
+  std::string model;             // an exported depth.pt or a training checkpoint (the file tells which)
   std::string predictions;       // or an [N,H,W] .npy of depths, one per test line
-  std::shared_ptr<DepthPredictor> model;  // or a network in memory (the trainer's learning curve)
+  std::shared_ptr<DepthPredictor> network;  // or a network in memory (the trainer's learning curve)
   std::string train_files;       // optional: a list for the "train set mean" baseline
   std::string out_dir;           // predictions.npy, per_image.csv, summary.md, summary.tex
   std::string name = "ours";
@@ -47,9 +47,9 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& options);
 struct EvalPoseOptions {
   std::string odometry_dir;      // holds sequences/NN and poses/NN.txt
   std::string sequence = "09";
-  std::string checkpoint;        // a training checkpoint or an exported pose.pt
+  std::string model;             // an exported pose.pt or a training checkpoint (the file tells which)
   std::string predictions;       // or a folder of TUM snippet files (%06d.txt by first frame)
-  std::shared_ptr<PoseEstimator> model;  // or a network in memory (the trainer's learning curve)
+  std::shared_ptr<PoseEstimator> network;  // or a network in memory (the trainer's learning curve)
   std::string out_dir;
   std::string write_gt_snippets; // write the ground-truth snippets (TUM) here
   int seq_length = 5;

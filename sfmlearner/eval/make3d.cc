@@ -93,7 +93,8 @@ cv::Rect make3d_crop(int rows, int cols) {
 EvalMake3dResult run_eval_make3d(const EvalMake3dOptions& o) {
   if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
   if (o.model.empty() == o.predictions.empty()) {
-    throw Error("eval-make3d: give exactly one of --model, --checkpoint or --predictions");
+    throw OptionError("eval-make3d: give exactly one of {model} (an exported model or a training checkpoint) or "
+                      "{predictions}");
   }
   const auto items = make3d_items(o.make3d_dir);
   std::unique_ptr<DepthPredictor> model;

@@ -34,7 +34,7 @@ cv::Rect make3d_crop(int rows, int cols);
 
 struct EvalMake3dOptions {
   std::string make3d_dir;
-  std::string model;        // depth.pt or a checkpoint
+  std::string model;        // an exported depth.pt or a training checkpoint (the file tells which)
   std::string predictions;  // or an [N,h,w] .npy of depths for the cropped images, in make3d_items order
   std::string out_dir;      // per_image.csv, summary.md, summary.json
   std::string name = "ours";

@@ -150,8 +150,8 @@ std::vector<TestImage> read_test_files(const std::string& kitti_dir, const std::
                       " test images or their velodyne scans are missing:";
     for (size_t i = 0; i < absent.size() && i < 3; ++i) msg += (i ? ", " : " ") + absent[i];
     if (absent.size() > 3) msg += ", ...";
-    msg += " (use --skip-missing to evaluate the others)";
-    fail(list, msg);
+    msg += " ({skip_missing} evaluates the others)";
+    throw OptionError(list + ": " + msg);
   }
   if (out.empty()) fail(list, "no test image of this list is present under " + kitti_dir);
   return out;

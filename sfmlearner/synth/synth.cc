@@ -24,6 +24,7 @@
 #include "sfmlearner/core/error.h"
 #include "sfmlearner/core/parallel.h"
 #include "sfmlearner/core/text_io.h"
+#include "sfmlearner/synth/kitti_writers.h"
 
 namespace sfm::synth {
 
@@ -806,29 +807,6 @@ std::vector<float> scan(const Scene& scene, const std::vector<Box>& boxes, const
 
 // ------------------------------------------------------------- writing -----
 
-std::string fmt_row(const double* v, int n, const char* f = "%.6e") {
-  std::string s;
-  char buf[40];
-  for (int i = 0; i < n; ++i) {
-    std::snprintf(buf, sizeof(buf), f, v[i]);
-    s += (i ? " " : "") + std::string(buf);
-  }
-  return s;
-}
-
-std::string mat_row(const Eigen::MatrixXd& m) {
-  std::vector<double> v;
-  for (int r = 0; r < m.rows(); ++r)
-    for (int c = 0; c < m.cols(); ++c) v.push_back(m(r, c));
-  return fmt_row(v.data(), static_cast<int>(v.size()), "%.12e");
-}
-
-void write_png(const fs::path& p, const cv::Mat& m) {
-  std::vector<uchar> buf;
-  cv::imencode(".png", m, buf);
-  write_file_atomic(p.string(), std::string(buf.begin(), buf.end()));
-}
-
 cv::Mat depth_png(const cv::Mat& depth) {
   cv::Mat out(depth.size(), CV_16U);
   for (int y = 0; y < depth.rows; ++y)
@@ -837,48 +815,6 @@ cv::Mat depth_png(const cv::Mat& depth) {
       out.at<uint16_t>(y, x) = (d > 0 && d < kMaxDepth) ? static_cast<uint16_t>(std::lround(d * 256.0)) : 0;
     }
   return out;
-}
-
-std::string timestamp(int64_t i) {
-  // 10 Hz from 2011-09-26 12:00:00.
-  const int64_t ns = i * 100000000LL;
-  const int64_t sec = ns / 1000000000LL;
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "2011-09-26 12:%02lld:%02lld.%09lld", static_cast<long long>(sec / 60 % 60),
-                static_cast<long long>(sec % 60), static_cast<long long>(ns % 1000000000LL));
-  return buf;
-}
-
-// The 30 oxts fields for the IMU pose of frame i (velocities and rates by finite differences).
-std::string oxts_line(const std::vector<Matrix4d>& imu_rel, size_t i, const Matrix4d& origin, double lat0) {
-  const Matrix4d abs = origin * imu_rel[i];
-  kitti::Oxts o = kitti::pose_to_oxts(abs, lat0);
-  const size_t j = i + 1 < imu_rel.size() ? i + 1 : i, k = i + 1 < imu_rel.size() ? i : (i > 0 ? i - 1 : i);
-  const Matrix4d a = origin * imu_rel[k], b = origin * imu_rel[j];
-  const Vector3d vel_world = (b.topRightCorner<3, 1>() - a.topRightCorner<3, 1>()) / 0.1;
-  const Vector3d vel_body = abs.topLeftCorner<3, 3>().transpose() * vel_world;
-  const Eigen::AngleAxisd rot(Matrix3d(a.topLeftCorner<3, 3>().transpose() * b.topLeftCorner<3, 3>()));
-  const Vector3d w = rot.axis() * rot.angle() / 0.1;
-  double v[30] = {0};
-  for (int n = 0; n < 6; ++n) v[n] = o.values[n];
-  v[6] = vel_world.y();  // vn: north = Mercator y
-  v[7] = vel_world.x();  // ve: east = Mercator x
-  v[8] = vel_body.x();   // vf
-  v[9] = vel_body.y();   // vl
-  v[10] = vel_body.z();  // vu
-  v[13] = 9.81;          // az (gravity)
-  v[16] = 9.81;          // au
-  v[17] = w.x(), v[18] = w.y(), v[19] = w.z();
-  v[20] = w.x(), v[21] = w.y(), v[22] = w.z();
-  v[23] = 0.05, v[24] = 0.02;  // pos/vel accuracy
-  std::string s;
-  char buf[40];
-  for (int n = 0; n < 30; ++n) {
-    if (n >= 25) std::snprintf(buf, sizeof(buf), "%d", n == 26 ? 10 : 4);
-    else std::snprintf(buf, sizeof(buf), n < 3 ? "%.14g" : "%.17g", v[n]);
-    s += (n ? " " : "") + std::string(buf);
-  }
-  return s + "\n";
 }
 
 }  // namespace
@@ -1037,7 +973,7 @@ std::vector<Matrix4d> make_trajectory(const SynthOptions& o) {
   const auto all = kitti::read_poses(t);
   const Matrix4d first_inv = [&] {
     if (o.first_frame < 0 || o.first_frame >= static_cast<int64_t>(all.size())) {
-      fail(t, "--first-frame " + std::to_string(o.first_frame) + " is outside the " + std::to_string(all.size()) + " poses");
+      throw OptionError(t + ": {first_frame} " + std::to_string(o.first_frame) + " is outside the " + std::to_string(all.size()) + " poses");
     }
     return Matrix4d(all[o.first_frame].inverse());
   }();
@@ -1049,13 +985,17 @@ std::vector<Matrix4d> make_trajectory(const SynthOptions& o) {
   return poses;
 }
 
+Matrix4d cam_from_cam0(const kitti::DriveCalib& rig, int cam) {
+  Matrix4d m = Matrix4d::Identity();
+  const auto& P = rig.cam.P_rect[cam];
+  m.topRightCorner<3, 1>() = P.leftCols<3>().inverse() * P.col(3);
+  return m;
+}
+
 SynthSummary generate(const SynthOptions& o) {
-  if (o.out_dir.empty()) throw Error("synth: --out is required");
-  if (o.frames < 1) throw Error("synth: --frames must be >= 1");
-  if (o.width < 32 || o.height < 32) throw Error("synth: --width and --height must be >= 32");
-  if (o.layout != "kitti_raw" && o.layout != "kitti_odometry") {
-    throw Error("synth: --layout must be kitti_raw or kitti_odometry, got '" + o.layout + "'");
-  }
+  if (o.out_dir.empty()) throw OptionError("synth: {out_dir} is required");
+  if (o.frames < 1) throw OptionError("synth: {frames} must be >= 1");
+  if (o.width < 32 || o.height < 32) throw OptionError("synth: {width} and {height} must be >= 32");
   ensure_writable_folder(o.out_dir);
   if (const int n = remove_stale_temporaries(o.out_dir, /*recursive=*/true)) {
     spdlog::info("removed {} half-written file(s) an interrupted run left in {}", n, o.out_dir);
@@ -1064,99 +1004,20 @@ SynthSummary generate(const SynthOptions& o) {
   const auto poses = make_trajectory(o);  // world_from_cam0
   const auto calib = kitti_rig(o.width, o.height);
   const Scene scene = build_scene(poses, o);
-
-  // Rectified camera frames: cam_i = [I | t_i] * cam0 with t_i = K^-1 P_rect_0i(:, 3).
-  auto cam_from_cam0 = [&](int cam) {
-    Matrix4d m = Matrix4d::Identity();
-    const auto& P = calib.cam.P_rect[cam];
-    m.topRightCorner<3, 1>() = P.leftCols<3>().inverse() * P.col(3);
-    return m;
-  };
   const Matrix4d cam0_from_velo = kitti::rect_cam_from_velo(calib, 0);
-  const Matrix4d cam0_from_imu = cam0_from_velo * calib.velo_from_imu;
 
+  const auto writer = make_kitti_writer(o);
   SynthSummary summary;
   summary.frames = static_cast<int64_t>(poses.size());
-  fs::path root(o.out_dir), drive, seq;
-  char drive_name[64];
-  std::snprintf(drive_name, sizeof(drive_name), "%s_drive_%04d_sync", o.date.c_str(), o.drive);
-  if (o.layout == "kitti_raw") {
-    drive = root / o.date / drive_name;
-    summary.drive_dir = drive.string();
-    // Calibration files in KITTI's own format.
-    std::ostringstream c;
-    c << "calib_time: 09-Jan-2012 13:57:47\ncorner_dist: 9.950000e-02\n";
-    for (int i = 0; i < 4; ++i) {
-      const double S[2] = {static_cast<double>(o.width), static_cast<double>(o.height)};
-      c << "S_rect_0" << i << ": " << fmt_row(S, 2) << "\n";
-      Matrix3d R = i == 0 ? calib.cam.R_rect_00 : Matrix3d::Identity();
-      c << "R_rect_0" << i << ": " << mat_row(R) << "\n";
-      c << "P_rect_0" << i << ": " << mat_row(calib.cam.P_rect[i]) << "\n";
-    }
-    write_file_atomic((root / o.date / "calib_cam_to_cam.txt").string(), c.str());
-    auto rigid_file = [&](const Matrix4d& m) {
-      return "calib_time: 15-Mar-2012 11:37:16\nR: " + mat_row(m.topLeftCorner<3, 3>()) + "\nT: " +
-             mat_row(m.topRightCorner<3, 1>().transpose()) + "\n";
-    };
-    write_file_atomic((root / o.date / "calib_velo_to_cam.txt").string(),
-                      rigid_file(calib.cam_from_velo) + "delta_f: 0 0\ndelta_c: 0 0\n");
-    write_file_atomic((root / o.date / "calib_imu_to_velo.txt").string(), rigid_file(calib.velo_from_imu));
-  } else {
-    seq = root / "sequences" / o.sequence;
-    summary.drive_dir = seq.string();
-    std::ostringstream c;
-    for (int i = 0; i < 4; ++i) c << "P" << i << ": " << mat_row(calib.cam.P_rect[i]) << "\n";
-    c << "Tr: " << mat_row(cam0_from_velo.topRows<3>()) << "\n";
-    write_file_atomic((seq / "calib.txt").string(), c.str());
-  }
-
-  // Trajectory and ground-truth pose files.
-  std::string poses_cam0, times, stamps;
-  std::vector<Matrix4d> imu_rel;
-  // world_from_imu = world_from_cam0 * cam0_from_imu
-  const Matrix4d imu0 = poses[0] * cam0_from_imu;
-  for (size_t i = 0; i < poses.size(); ++i) {
-    poses_cam0 += kitti::format_pose_line(poses[i]);
-    char tb[32];
-    std::snprintf(tb, sizeof(tb), "%e\n", 0.1 * static_cast<double>(i));
-    times += tb;
-    stamps += timestamp(static_cast<int64_t>(i)) + "\n";
-    imu_rel.push_back(imu0.inverse() * poses[i] * cam0_from_imu);
-  }
-  const double lat0 = 49.011;
-  kitti::Oxts origin_rec;
-  origin_rec.values[0] = lat0;
-  origin_rec.values[1] = 8.4234;
-  origin_rec.values[2] = 112.5;
-  origin_rec.values[5] = 0.3;  // heading
-  const Matrix4d origin = kitti::oxts_absolute_pose(origin_rec, std::cos(lat0 * M_PI / 180));
-  if (o.layout == "kitti_raw") {
-    for (int cam : o.cameras) {
-      char sub[16];
-      std::snprintf(sub, sizeof(sub), "image_%02d", cam);
-      write_file_atomic((drive / sub / "timestamps.txt").string(), stamps);
-      std::string cam_poses;
-      for (const auto& P : poses) cam_poses += kitti::format_pose_line(P * cam_from_cam0(cam).inverse());
-      write_file_atomic((drive / "ground_truth" / ("poses_" + std::string(sub + 6) + ".txt")).string(), cam_poses);
-    }
-    write_file_atomic((drive / "ground_truth" / "poses_00.txt").string(), poses_cam0);
-    write_file_atomic((drive / "oxts" / "timestamps.txt").string(), stamps);
-    write_file_atomic((drive / "oxts" / "dataformat.txt").string(),
-                      "lat lon alt roll pitch yaw vn ve vf vl vu ax ay az af al au wx wy wz wf wl wu pos_accuracy "
-                      "vel_accuracy navstat numsats posmode velmode orimode\n");
-    if (o.velodyne) write_file_atomic((drive / "velodyne_points" / "timestamps.txt").string(), stamps);
-  } else {
-    write_file_atomic((seq / "times.txt").string(), times);
-    write_file_atomic((root / "poses" / (o.sequence + ".txt")).string(), poses_cam0);
-  }
+  summary.drive_dir = writer->folder();
+  writer->write_drive(calib, poses);
 
   std::atomic<size_t> done{0};
   parallel_for(poses.size(), o.threads, [&](size_t i) {
     const auto boxes = scene.boxes_at(static_cast<int64_t>(i));
     const double light = o.lighting_change ? 1.0 + 0.15 * std::sin(2 * M_PI * static_cast<double>(i) / 60.0) : 1.0;
-    char name[32];
     for (int cam : o.cameras) {
-      const Matrix4d world_from_cam = poses[i] * cam_from_cam0(cam).inverse();
+      const Matrix4d world_from_cam = poses[i] * cam_from_cam0(calib, cam).inverse();
       View v;
       v.R = world_from_cam.topLeftCorner<3, 3>();
       v.o = world_from_cam.topRightCorner<3, 1>();
@@ -1167,26 +1028,9 @@ SynthSummary generate(const SynthOptions& o) {
       v.height = o.height;
       const Caster caster(scene, boxes, v, light);
       const Rendered r = render(caster, o.supersample);
-      if (o.layout == "kitti_raw") {
-        std::snprintf(name, sizeof(name), "%010zu.png", i);
-        write_png(drive / ("image_0" + std::to_string(cam)) / "data" / name, r.image);
-        write_png(drive / "ground_truth" / ("depth_0" + std::to_string(cam)) / name, depth_png(r.depth));
-      } else {
-        std::snprintf(name, sizeof(name), "%06zu.png", i);
-        write_png(seq / ("image_" + std::to_string(cam)) / name, r.image);
-        write_png(seq / ("depth_" + std::to_string(cam)) / name, depth_png(r.depth));
-      }
+      writer->write_frame(i, cam, r.image, depth_png(r.depth));
     }
-    if (o.layout == "kitti_raw") {
-      std::snprintf(name, sizeof(name), "%010zu.txt", i);
-      write_file_atomic((drive / "oxts" / "data" / name).string(), oxts_line(imu_rel, i, origin, lat0));
-      if (o.velodyne) {
-        const auto pts = scan(scene, boxes, poses[i] * cam0_from_velo);
-        std::snprintf(name, sizeof(name), "%010zu.bin", i);
-        write_file_atomic((drive / "velodyne_points" / "data" / name).string(),
-                          std::string(reinterpret_cast<const char*>(pts.data()), pts.size() * sizeof(float)));
-      }
-    }
+    if (writer->has_scans()) writer->write_scan(i, scan(scene, boxes, poses[i] * cam0_from_velo));
     const size_t d = done.fetch_add(1) + 1;
     if (o.progress && ::isatty(2)) std::fprintf(stderr, "\rsynth: %zu/%zu frames", d, poses.size());
   });

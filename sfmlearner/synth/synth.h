@@ -14,13 +14,23 @@
 #include <string>
 #include <vector>
 
+#include "sfmlearner/core/name_table.h"
 #include "sfmlearner/io/kitti.h"
 
 namespace sfm::synth {
 
+// The folder layouts the world is written in (synth/kitti_writers.h: one
+// writer each, the mirror of io/kitti.h's readers).
+enum class Layout {
+  KittiRaw,       // <date>/<date>_drive_NNNN_sync: images, oxts, velodyne, calib_*.txt, ground_truth/
+  KittiOdometry,  // sequences/NN (images, calib.txt, times.txt) and poses/NN.txt
+};
+inline constexpr NameTable<Layout, 2> kLayoutNames{
+    {{Layout::KittiRaw, "kitti_raw"}, {Layout::KittiOdometry, "kitti_odometry"}}};
+
 struct SynthOptions {
   std::string out_dir;
-  std::string layout = "kitti_raw";   // kitti_raw | kitti_odometry
+  Layout layout = Layout::KittiRaw;
   std::string trajectory = "straight";  // straight | curved | stop_and_go | drive | a poses file (KITTI odometry)
   int64_t frames = 100;
   int64_t first_frame = 0;            // poses file: first line used
@@ -44,6 +54,9 @@ struct SynthOptions {
 // The real 2011_09_26 rig (P_rect_02/03, R_rect_00, velo_to_cam, imu_to_velo),
 // with the projections scaled to width x height.
 kitti::DriveCalib kitti_rig(int width, int height);
+
+// Rectified camera `cam`'s frame from camera 0's: [I | K^-1 P_rect_0cam(:, 3)].
+Eigen::Matrix4d cam_from_cam0(const kitti::DriveCalib& rig, int cam);
 
 struct SynthSummary {
   int64_t frames = 0;

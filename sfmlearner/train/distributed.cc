@@ -88,7 +88,7 @@ ProcessGroup::ProcessGroup(const DistEnv& env, const torch::Device& device, Dist
       opts->timeout = timeout;
       impl_->pg = c10::make_intrusive<c10d::ProcessGroupNCCL>(impl_->store, env.rank, env.world_size, opts);
 #else
-      throw Error("this build of LibTorch has no NCCL (use --set train.dist_backend=gloo)");
+      throw Error("this build of LibTorch has no NCCL (train.dist_backend: gloo works everywhere)");
 #endif
     }
   } catch (const c10::Error& e) {

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "sfmlearner/core/config.h"
+#include "sfmlearner/core/dist_backend.h"
 
 namespace sfm {
 

@@ -24,7 +24,7 @@ HeldOutPoint evaluate_held_out(Trainer& t, HeldOutBaselines& baselines) {
     o.kitti_dir = c.eval.kitti_dir;
     o.test_files = c.eval.test_files;
     if (!baselines.has_depth) o.train_files = c.eval.train_files;
-    o.model = std::make_shared<DepthPredictor>(t.disp_net(), c.data.height, c.data.width, t.device());
+    o.network = std::make_shared<DepthPredictor>(t.disp_net(), c.data.height, c.data.width, t.device());
     const auto r = eval::run_eval_depth(o);
     p.has_depth = true;
     p.depth = r.mean;
@@ -38,8 +38,8 @@ HeldOutPoint evaluate_held_out(Trainer& t, HeldOutBaselines& baselines) {
     o.odometry_dir = c.eval.odometry_dir;
     o.sequence = c.eval.sequence;
     o.seq_length = static_cast<int>(c.data.seq_length);
-    o.model = std::make_shared<PoseEstimator>(t.pose_net(), c.data.height, c.data.width, c.data.seq_length,
-                                              c.loss_options().rotation, t.device());
+    o.network = std::make_shared<PoseEstimator>(t.pose_net(), c.data.height, c.data.width, c.data.seq_length,
+                                              c.model.rotation, t.device());
     const auto r = eval::run_eval_pose(o);
     p.has_pose = true;
     p.ate = r.ate;

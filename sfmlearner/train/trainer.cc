@@ -140,7 +140,8 @@ StepResult Trainer::compute_losses(const Batch& batch) {
   auto options = loss_options_;
   if (step_ < config_.loss.automask_from_step) options.automask = false;
   StepResult r;
-  r.terms = losses::sfm_loss(batch.target, batch.sources, batch.K, disparities, pe.pose, pe.exp_logits, options);
+  r.terms = losses::sfm_loss(batch.target, batch.sources, batch.K, disparities, pe.pose, pe.exp_logits, options,
+                               config_.model.rotation);
   r.disparity = disparities[0].detach();
   r.pose = pe.pose.detach();
   if (!pe.exp_logits.empty()) r.explainability = models::explainability_mask(pe.exp_logits[0]).detach();
@@ -593,7 +594,7 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
   if (config.train.threads > 0) torch::set_num_threads(static_cast<int>(config.train.threads));
   const torch::Device device = resolve_device(config.train.device);
   const fs::path out = config.train.out_dir;
-  if (config.data.root.empty()) throw Error("data.root is empty: set it in the config or with --set data.root=DIR");
+  if (config.data.root.empty()) throw Error("data.root is empty: set it in the config (the folder `prepare` wrote)");
   if (options.is_main_rank()) {
     ensure_writable_folder(out.string());
     if (const int n = remove_stale_temporaries(out.string(), /*recursive=*/false)) {
@@ -615,7 +616,7 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
   Trainer trainer(config, device);
   if (options.resume || !options.resume_from.empty()) {
     const std::string ckpt = options.resume_from.empty() ? latest_checkpoint(out.string()) : options.resume_from;
-    if (ckpt.empty()) fail(out.string(), "--resume: no checkpoint (ckpt_<step>.pt) to resume from");
+    if (ckpt.empty()) throw OptionError(out.string() + ": {resume}: no checkpoint (ckpt_<step>.pt) to resume from");
     trainer.load_checkpoint(ckpt);
     spdlog::info("resumed from {} at step {}", ckpt, trainer.step());
   }

@@ -107,6 +107,29 @@ TEST(SfmLoss, PerfectWarpGivesZeroPhotometricLossAtValidPixels) {
   EXPECT_EQ(t.warped.sizes().vec(), (std::vector<int64_t>{2, 2, 3, 32, 64}));
 }
 
+TEST(SfmLoss, DecodesThePoseAsItsRotationModeSays) {
+  // The same motion (the plane scene's shift and a yaw of 0.05 rad) encoded
+  // as Euler angles and as a quaternion's vector part (tan(theta / 2) with
+  // qw = 1) costs the same, each decoded by its own mode; the quaternion
+  // vector read as Euler angles is another motion and costs more.
+  auto s = plane_scene(1);
+  LossOptions o;
+  o.validity_mask = true;
+  auto euler = s.pose.clone(), quat = s.pose.clone();
+  euler.select(2, 4).fill_(0.05);
+  quat.select(2, 4).fill_(std::tan(0.025));
+  ASSERT_TRUE(torch::allclose(geometry::pose_vec_to_mat(euler.reshape({2, 6}), geometry::RotationMode::Euler),
+                              geometry::pose_vec_to_mat(quat.reshape({2, 6}), geometry::RotationMode::Quaternion),
+                              1e-9, 1e-12));
+  const double by_euler = sfm_loss(s.target, s.sources, s.K, s.disp, euler, {}, o).photometric.item<double>();
+  const double by_quat = sfm_loss(s.target, s.sources, s.K, s.disp, quat, {}, o, geometry::RotationMode::Quaternion)
+                             .photometric.item<double>();
+  EXPECT_NEAR(by_quat, by_euler, 1e-9);
+  EXPECT_GT(by_euler, 1e-3);  // the yaw is not the scene's motion: a cost to compare
+  const double misread = sfm_loss(s.target, s.sources, s.K, s.disp, quat, {}, o).photometric.item<double>();
+  EXPECT_LT(misread, by_euler);  // tan(0.025) read as an angle: a smaller yaw, nearer the scene's zero
+}
+
 TEST(SfmLoss, DispNormMakesTheWarpBlindToTheDisparitysScale) {
   // The plane's true disparity is 0.1: with disp_norm 0.1 the warp sees it
   // whatever scale the network predicts it at; without, 7 x is a wrong depth.

@@ -41,6 +41,28 @@ TEST(Cli, BadArgumentsExitNonZeroWithAMessage) {
   EXPECT_NE(run_cli("").exit_code, 0);  // a subcommand is required
 }
 
+// The library's option errors name fields (seq_length, model); the command
+// line names the flags that set them.
+TEST(Cli, OptionErrorsNameTheSubcommandsFlags) {
+  sfm::testing::TempDir dir;
+  const auto prep = run_cli("prepare --dataset video --input " + dir.path().string() + " --output " +
+                            (dir / "out").string() + " --height 8");
+  EXPECT_NE(prep.exit_code, 0);
+  EXPECT_NE(prep.output.find("error: --height and --width must be >= 16"), std::string::npos) << prep.output;
+  const auto pose = run_cli("eval-pose --odometry-dir " + dir.path().string() + " --seq-length 1 --predictions " +
+                            dir.path().string());
+  EXPECT_NE(pose.output.find("error: eval-pose: --seq-length must be >= 2"), std::string::npos) << pose.output;
+  const auto eval = run_cli("eval-depth --kitti-dir " + dir.path().string() + " --test-files " + dir.path().string());
+  EXPECT_NE(eval.exit_code, 0);
+  EXPECT_NE(eval.output.find("give exactly one of --model or --checkpoint (an exported model or a training "
+                             "checkpoint), --predictions"),
+            std::string::npos)
+      << eval.output;
+  const auto synth = run_cli("synth --out " + (dir / "w").string() + " --width 16");
+  EXPECT_NE(synth.exit_code, 0);
+  EXPECT_NE(synth.output.find("error: synth: --width and --height must be >= 32"), std::string::npos) << synth.output;
+}
+
 // bench times a config's own setting (the demo's, say) and, with --profile,
 // lists where a step's time goes by operation.
 TEST(Cli, BenchTimesAConfigsSettingAndProfilesItsStep) {

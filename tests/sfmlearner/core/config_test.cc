@@ -81,7 +81,7 @@ TEST(Config, OverridesApplyAndAreCheckedLikeTheFile) {
   EXPECT_TRUE(c.data.flip);
   EXPECT_EQ(c.train.out_dir, "x");
   EXPECT_EQ(error_of("", {"optim.lrr=1"}), "test.yaml: key 'optim.lrr': unknown key");
-  EXPECT_NE(error_of("", {"lr"}).find("--set expects key.path=value"), std::string::npos);
+  EXPECT_NE(error_of("", {"lr"}).find("override 'lr': expected key.path=value"), std::string::npos);
   EXPECT_NE(error_of("", {"optim.lr=abc"}).find("expected a number, got 'abc'"), std::string::npos);
 }
 
@@ -160,7 +160,7 @@ TEST(Config, EnumeratedOptionsUseTheirNameTables) {
   const auto c = parse_config("model: {align: crop, rotation: quaternion}\nloss: {smoothness: edge_aware, padding: border}\n",
                               "t.yaml");
   EXPECT_EQ(c.model.align, models::Align::Crop);
-  EXPECT_EQ(c.loss_options().rotation, geometry::RotationMode::Quaternion);
+  EXPECT_EQ(c.model.rotation, geometry::RotationMode::Quaternion);
   EXPECT_EQ(c.loss_options().smoothness, losses::Smoothness::EdgeAwareFirstOrder);
   EXPECT_EQ(c.loss_options().padding, geometry::Padding::Border);
   const auto back = parse_config(to_yaml(c), "resolved.yaml");

@@ -162,7 +162,7 @@ TEST(Synth, OdometryLayoutReproducesARealTrajectory) {
   if (!fs::exists(poses09)) GTEST_SKIP() << "no " << poses09;
   TempDir dir;
   auto o = small(dir.path());
-  o.layout = "kitti_odometry";
+  o.layout = Layout::KittiOdometry;
   o.trajectory = poses09.string();
   o.frames = 6;
   o.sequence = "09";
