@@ -14,6 +14,7 @@
 #include "sfmlearner/core/error.h"
 #include "sfmlearner/core/text_io.h"
 #include "sfmlearner/deploy/predictor.h"
+#include "sfmlearner/eval/eval_tools.h"
 #include "sfmlearner/io/image_io.h"
 #include "sfmlearner/io/npy.h"
 
@@ -150,13 +151,11 @@ EvalMake3dResult run_eval_make3d(const EvalMake3dOptions& o) {
     const fs::path out(o.out_dir);
     write_file_atomic((out / "per_image.csv").string(), csv);
     write_file_atomic((out / "summary.md").string(), r.table_markdown);
-    nlohmann::json j{{"table", "make3d"},
-                     {"name", o.name},
-                     {"images", r.images},
-                     {"max_depth", o.max_depth},
-                     {"metrics",
-                      {{"abs_rel", r.mean.abs_rel}, {"sq_rel", r.mean.sq_rel}, {"rmse", r.mean.rmse},
-                       {"rmse_log", r.mean.rmse_log}}}};
+    // Table 2 reports the four error metrics alone.
+    auto metrics = depth_metrics_json(r.mean);
+    for (const char* k : {"a1", "a2", "a3", "range"}) metrics.erase(k);
+    nlohmann::json j{{"table", "make3d"}, {"name", o.name}, {"images", r.images}, {"max_depth", o.max_depth},
+                     {"metrics", metrics}};
     write_file_atomic((out / "summary.json").string(), j.dump(2) + "\n");
   }
   return r;

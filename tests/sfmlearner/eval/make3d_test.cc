@@ -119,6 +119,7 @@ TEST_F(Make3dCli, PerfectUpToScaleScoresZeroAndAConstantScoresItsSpread) {
   EXPECT_EQ(j["images"], 2);
   EXPECT_EQ(j["table"], "make3d");
   EXPECT_NEAR(j["metrics"]["abs_rel"].get<double>(), abs_rel / 2, 1e-5);  // the mean of 0 and abs_rel
+  EXPECT_EQ(j["metrics"].size(), 4u) << j["metrics"].dump();  // Table 2's four error metrics, no accuracies
   const std::string csv = read_text_file((dir_ / "out" / "per_image.csv").string());
   EXPECT_NE(csv.find("a-two,0.000000"), std::string::npos) << csv;
 
