@@ -87,44 +87,41 @@ torch::serialize::InputArchive open_checkpoint(const std::string& path) {
   return root;
 }
 
+namespace {
+
+// Reads the archive entry `key` into `net`, checking every parameter's shape
+// (InputArchive would replace a tensor of another shape silently); `mismatch`
+// says which options decide the shapes.
+template <class Net>
+void read_module(torch::serialize::InputArchive& root, const std::string& path, const char* key, Net& net,
+                 const std::string& mismatch) {
+  std::vector<std::vector<int64_t>> before, after;
+  for (const auto& p : net->parameters()) before.push_back(p.sizes().vec());
+  try {
+    torch::serialize::InputArchive entry;
+    root.read(key, entry);
+    net->load(entry);
+  } catch (const c10::Error& e) {
+    fail(path, mismatch + ": " + std::string(e.what_without_backtrace()).substr(0, 160));
+  }
+  for (const auto& p : net->parameters()) after.push_back(p.sizes().vec());
+  if (after != before) fail(path, mismatch);
+}
+
+}  // namespace
+
 void read_network_weights(torch::serialize::InputArchive& root, const std::string& path, models::DispNet& disp_net,
                           models::PoseExpNet& pose_net) {
   const std::string mismatch =
       "the networks in this checkpoint do not match the config (model.width_mult, model.pose_width_mult, data.seq_length, "
       "model.batch_norm, model.pose_batch_norm, model.explainability)";
-  const auto shapes = [&] {
-    std::vector<std::vector<int64_t>> s;
-    for (const auto& p : disp_net->parameters()) s.push_back(p.sizes().vec());
-    for (const auto& p : pose_net->parameters()) s.push_back(p.sizes().vec());
-    return s;
-  };
-  const auto before = shapes();
-  torch::serialize::InputArchive disp, pose;
-  try {
-    root.read("disp_net", disp);
-    root.read("pose_net", pose);
-    disp_net->load(disp);
-    pose_net->load(pose);
-  } catch (const c10::Error& e) {
-    fail(path, mismatch + ": " + std::string(e.what_without_backtrace()).substr(0, 160));
-  }
-  if (shapes() != before) fail(path, mismatch);
+  read_module(root, path, "disp_net", disp_net, mismatch);
+  read_module(root, path, "pose_net", pose_net, mismatch);
 }
 
 void read_depth_weights(torch::serialize::InputArchive& root, const std::string& path, models::DispNet& disp_net) {
-  std::vector<std::vector<int64_t>> before;
-  for (const auto& p : disp_net->parameters()) before.push_back(p.sizes().vec());
-  torch::serialize::InputArchive disp;
-  try {
-    root.read("disp_net", disp);
-    disp_net->load(disp);
-  } catch (const c10::Error& e) {
-    fail(path, "the depth network in this checkpoint does not match the config (model.width_mult, "
-               "model.batch_norm): " + std::string(e.what_without_backtrace()).substr(0, 160));
-  }
-  std::vector<std::vector<int64_t>> after;
-  for (const auto& p : disp_net->parameters()) after.push_back(p.sizes().vec());
-  if (after != before) fail(path, "the depth network in this checkpoint does not match the config (model.width_mult, model.batch_norm)");
+  read_module(root, path, "disp_net", disp_net,
+              "the depth network in this checkpoint does not match the config (model.width_mult, model.batch_norm)");
 }
 
 Config checkpoint_config(const std::string& path) {

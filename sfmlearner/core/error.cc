@@ -17,13 +17,15 @@ void walk(const std::string& s, Text on_text, Field on_field) {
                               std::isdigit(static_cast<unsigned char>(s[end])) || s[end] == '_')) {
       ++end;
     }
-    if (end < s.size() && s[end] == '}' && end > open + 1) {
+    const bool field = end < s.size() && s[end] == '}' && end > open + 1;
+    if (field) {
       on_text(s.substr(i, open - i));
       on_field(s.substr(open + 1, end - open - 1));
+      i = end + 1;
     } else {
       on_text(s.substr(i, end - i));  // not a field: kept as written
+      i = end;
     }
-    i = end + (end < s.size() && s[end] == '}' && end > open + 1 ? 1 : 0);
   }
   if (i < s.size()) on_text(s.substr(i));
 }

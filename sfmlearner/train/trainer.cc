@@ -18,6 +18,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <regex>
 #include <sstream>
 
@@ -105,11 +106,10 @@ StepResult Trainer::compute_losses(const Batch& batch) {
   std::vector<torch::Tensor> disparities;
   if (config_.train.oracle == Oracle::Depth) {
     disparities = oracle_disparities(batch);
-  } else if (config_.train.freeze_depth) {
-    // Frozen: DispNet's disparity is a constant of the step (no graph), so only PoseExpNet learns.
-    torch::NoGradGuard no_grad;
-    disparities = disp_net_->forward(batch.target).disparities;
   } else {
+    // Frozen: DispNet's disparity is a constant of the step (no graph), so only PoseExpNet learns.
+    std::optional<torch::NoGradGuard> frozen;
+    if (config_.train.freeze_depth) frozen.emplace();
     disparities = disp_net_->forward(batch.target).disparities;
   }
   const auto stacked = batch.sources.reshape({b, 3 * n, batch.target.size(2), batch.target.size(3)});
