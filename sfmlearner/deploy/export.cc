@@ -87,7 +87,7 @@ ExportResult export_checkpoint(const std::string& checkpoint, const std::string&
   json pm = common_meta(cfg, r.step, checkpoint);
   pm["model"] = "pose";
   pm["num_sources"] = cfg.data.seq_length - 1;
-  pm["explainability"] = cfg.model.explainability;
+  pm["explainability"] = cfg.uses_explainability();  // the head exists only when the loss weighs it
   pm["sources"] =
       "sources [B,3N,H,W]: the snippet's frames in time order without its middle frame (the target), "
       "concatenated on channels";
@@ -99,7 +99,7 @@ ExportResult export_checkpoint(const std::string& checkpoint, const std::string&
                                  "the depth's scale"
                                : "[B,N,6] = (tx, ty, tz, rx, ry, rz) of source_from_target (p_source = T p_target), "
                                  "R = Rx(rx) Ry(ry) Rz(rz) in radians, translation up to the depth's scale"}};
-  if (cfg.model.explainability) {
+  if (cfg.uses_explainability()) {
     pm["methods"]["explainability(target, sources) -> mask"] =
         "[B,N,H,W], probability that each target pixel is explained by each source";
   }

@@ -144,7 +144,7 @@ PoseEstimator::PoseEstimator(const std::string& path, torch::Device device) : im
   impl_->height = t.config.data.height;
   impl_->width = t.config.data.width;
   impl_->seq_length = t.config.data.seq_length;
-  impl_->has_masks = t.config.model.explainability;
+  impl_->has_masks = t.config.uses_explainability();
   impl_->rotation = t.rotation;
   impl_->run = [net = t.pose](const torch::Tensor& tgt, const torch::Tensor& src, bool masks) mutable {
     auto out = net->forward(tgt, src);
