@@ -1,4 +1,5 @@
 add_library(sfm_losses
+  align.cc
   loss.cc
   ssim.cc
 )

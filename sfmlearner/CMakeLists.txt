@@ -48,7 +48,7 @@ sfm_stage(sfm_deploy
   PRIVATE sfm_metrics spdlog::spdlog)
 sfm_stage(sfm_eval
   SOURCES eval/eval_tools.cc eval/make3d.cc eval/report.cc
-  PUBLIC sfm_metrics
+  PUBLIC sfm_metrics sfm_losses
   PRIVATE sfm_deploy spdlog::spdlog ${SFM_MATIO_LIB})
 sfm_stage(sfm_train
   SOURCES train/bench.cc train/distributed.cc train/heldout.cc train/trainer.cc

@@ -54,6 +54,21 @@ void add_eval_pose_command(CLI::App& app) {
   cmd->add_option("--out", o->out_dir,
                   "Write per_snippet.csv, pred_snippets/, trajectories, summary.md and summary.json here");
   cmd->add_option("--name", o->name, "Row name in the table")->capture_default_str();
+  cmd->add_option("--refine-steps", o->refine.steps,
+                  "Refine each snippet's motion by direct photometric alignment with the predicted depth: Adam "
+                  "iterations per pyramid level (0: the pose network's motion as it is)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--refine-levels", o->refine.levels, "Pyramid levels of the alignment, coarse to fine")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--refine-lr", o->refine.lr, "Adam's step size in the alignment")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  cmd->add_flag_callback("--refine-rotation-only", [o] { o->refine.translation = false; },
+                         "Refine the rotation alone, keeping the pose network's translation");
+  cmd->add_option("--depth-model", o->depth_model,
+                  "Depth network for --refine-steps: depth.pt or a checkpoint (default: --checkpoint)");
   cmd->callback([o] {
     const auto r = eval::run_eval_pose(*o);
     if (o->model.empty() && o->predictions.empty()) {

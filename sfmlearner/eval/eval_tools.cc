@@ -189,6 +189,97 @@ std::vector<std::string> sequence_images(const fs::path& dir) {
 
 }  // namespace
 
+namespace {
+
+// Refines eval-pose's snippets by direct photometric alignment, a batch of
+// snippets at a time (the alignment problems are independent).
+class SnippetAligner {
+ public:
+  SnippetAligner(const EvalPoseOptions& o, const PoseEstimator& pose, const std::string& calib_file,
+                 const cv::Size& image_size)
+      : options_(o.refine), height_(pose.height()), width_(pose.width()) {
+    depth_ = o.depth_network;
+    if (!depth_) {
+      const std::string path = o.depth_model.empty() ? o.model : o.depth_model;
+      try {
+        depth_ = std::make_shared<DepthPredictor>(path);
+      } catch (const Error& e) {
+        throw OptionError(std::string(e.what()) +
+                          " ({refine_steps} needs a depth network: {depth_model}, a depth.pt or a checkpoint)");
+      }
+    }
+    const auto P = kitti::read_odometry_calib(calib_file)[2];
+    const double sx = static_cast<double>(width_) / image_size.width;
+    const double sy = static_cast<double>(height_) / image_size.height;
+    K_ = torch::tensor({P(0, 0) * sx, P(0, 1) * sx, P(0, 2) * sx, 0.0, P(1, 1) * sy, P(1, 2) * sy, 0.0, 0.0, 1.0},
+                       torch::kFloat)
+             .view({1, 3, 3});
+  }
+
+  void add(size_t first, const std::vector<cv::Mat>& frames, const std::vector<Eigen::Matrix4d>& src_from_tgt) {
+    const size_t mid = frames.size() / 2;
+    std::vector<torch::Tensor> imgs, T;
+    for (size_t k = 0; k < frames.size(); ++k) {
+      imgs.push_back(preprocess(frames[k], height_, width_));
+      if (k == mid) continue;
+      Eigen::Matrix4f m = src_from_tgt[k].cast<float>();
+      T.push_back(torch::from_blob(m.data(), {4, 4}, torch::kFloat).t().clone());  // Eigen is column-major
+    }
+    auto disp = depth_->disparity(frames[mid]);
+    if (disp.size(2) != height_ || disp.size(3) != width_) {
+      disp = torch::nn::functional::interpolate(disp, torch::nn::functional::InterpolateFuncOptions()
+                                                          .size(std::vector<int64_t>{height_, width_})
+                                                          .mode(torch::kBilinear)
+                                                          .align_corners(false));
+    }
+    firsts_.push_back(first);
+    guesses_.push_back(src_from_tgt);
+    targets_.push_back(imgs[mid]);
+    imgs.erase(imgs.begin() + static_cast<std::ptrdiff_t>(mid));
+    sources_.push_back(torch::cat(imgs).unsqueeze(0));
+    depths_.push_back(1.0 / disp.clamp_min(1e-6));
+    poses_.push_back(torch::stack(T).unsqueeze(0));
+  }
+  bool full() const { return firsts_.size() >= kBatch; }
+
+  template <class Store>
+  void flush(Store&& store) {
+    if (firsts_.empty()) return;
+    const auto b = static_cast<int64_t>(firsts_.size());
+    const auto refined = losses::align_poses(torch::cat(targets_), torch::cat(sources_), torch::cat(depths_),
+                                             K_.expand({b, 3, 3}), torch::cat(poses_), options_);
+    for (int64_t i = 0; i < b; ++i) {
+      auto snippet = guesses_[i];
+      const size_t mid = snippet.size() / 2;
+      for (size_t k = 0, j = 0; k < snippet.size(); ++k) {
+        if (k == mid) continue;
+        const auto t = refined[i][static_cast<int64_t>(j++)].contiguous();
+        for (int r = 0; r < 4; ++r)
+          for (int c = 0; c < 4; ++c) snippet[k](r, c) = t[r][c].item<float>();
+      }
+      store(firsts_[i], snippet);
+    }
+    firsts_.clear();
+    guesses_.clear();
+    targets_.clear();
+    sources_.clear();
+    depths_.clear();
+    poses_.clear();
+  }
+
+ private:
+  static constexpr size_t kBatch = 16;
+  losses::AlignOptions options_;
+  int64_t height_, width_;
+  std::shared_ptr<DepthPredictor> depth_;
+  torch::Tensor K_;
+  std::vector<size_t> firsts_;
+  std::vector<std::vector<Eigen::Matrix4d>> guesses_;
+  std::vector<torch::Tensor> targets_, sources_, depths_, poses_;
+};
+
+}  // namespace
+
 EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
   if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
   if (!o.write_gt_snippets.empty()) ensure_writable_folder(o.write_gt_snippets);
@@ -250,19 +341,34 @@ EvalPoseResult run_eval_pose(const EvalPoseOptions& o) {
                         std::to_string(o.seq_length));
     }
     const auto images = sequence_images(image_dir);
+    std::unique_ptr<SnippetAligner> aligner;
+    if (o.refine.steps > 0 && !images.empty()) {
+      aligner = std::make_unique<SnippetAligner>(o, net, (root / "sequences" / o.sequence / "calib.txt").string(),
+                                                 read_color_image(images[0]).size());
+    }
+    auto store = [&](size_t first, const std::vector<Eigen::Matrix4d>& src_from_tgt) {
+      std::vector<Eigen::Matrix4d> s;
+      for (const auto& T : src_from_tgt) s.push_back(src_from_tgt[0] * T.inverse());  // first_from_k
+      pred[first] = s;
+    };
     std::deque<cv::Mat> window;
     for (size_t i = 0; i < images.size(); ++i) {
       cv::Mat img = read_color_image(images[i]);
       window.push_back(img);
       if (static_cast<int>(window.size()) < o.seq_length) continue;
       const size_t first = i + 1 - o.seq_length;
-      const auto src_from_tgt = net.predict(std::vector<cv::Mat>(window.begin(), window.end()));
-      std::vector<Eigen::Matrix4d> s;
-      for (const auto& T : src_from_tgt) s.push_back(src_from_tgt[0] * T.inverse());  // first_from_k
-      pred[first] = s;
+      const std::vector<cv::Mat> frames(window.begin(), window.end());
+      const auto src_from_tgt = net.predict(frames);
+      if (aligner) {
+        aligner->add(first, frames, src_from_tgt);
+        if (aligner->full()) aligner->flush(store);
+      } else {
+        store(first, src_from_tgt);
+      }
       window.pop_front();
       progress("eval-pose", first + 1, gt.size());
     }
+    if (aligner) aligner->flush(store);
   } else {
     for (size_t i = 0; i < gt.size(); ++i) {
       char name[32];

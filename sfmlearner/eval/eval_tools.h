@@ -8,6 +8,7 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include "losses/align.h"
 #include "sfmlearner/metrics/metrics.h"
 
 namespace sfm {
@@ -54,6 +55,13 @@ struct EvalPoseOptions {
   std::string write_gt_snippets; // write the ground-truth snippets (TUM) here
   int seq_length = 5;
   std::string name = "ours";
+  // refine.steps > 0: each snippet's motion is refined by direct photometric
+  // alignment (losses/align.h) with the target's depth from a depth network:
+  // depth_model (depth.pt or a checkpoint; default: model, when it is a
+  // checkpoint) or depth_network (in memory). Intrinsics: the sequence's calib.txt (P2).
+  losses::AlignOptions refine;
+  std::string depth_model;
+  std::shared_ptr<DepthPredictor> depth_network;
 };
 
 struct EvalPoseResult {

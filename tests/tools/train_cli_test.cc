@@ -195,6 +195,28 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
   ASSERT_EQ(ep.exit_code, 0) << ep.output;
   const auto ep_json = read_text_file((dir / "ep" / "summary.json").string());
   EXPECT_NEAR(std::stod(ep_json.substr(ep_json.find("\"ate_mean\":") + 11)), std::stod(rows[4][8]), 1e-5);
+  // Refined by direct photometric alignment with the checkpoint's own DispNet:
+  // the snippets change, the table and files are written as before.
+  const auto refined = run_cli("eval-pose --odometry-dir " + (dir / "odom").string() + " --sequence 00 --checkpoint " +
+                               (run / "ckpt_00000006.pt").string() + " --refine-steps 3 --refine-levels 2 --out " +
+                               (dir / "ep_refined").string());
+  ASSERT_EQ(refined.exit_code, 0) << refined.output;
+  EXPECT_NE(refined.output.find("| ours |"), std::string::npos) << refined.output;
+  EXPECT_NE(read_text_file((dir / "ep_refined" / "pred_snippets" / "000000.txt").string()),
+            read_text_file((dir / "ep" / "pred_snippets" / "000000.txt").string()));
+  // An exported pose model has no DispNet: the error says what to give.
+  ASSERT_EQ(run_cli("export --checkpoint " + (run / "ckpt_00000006.pt").string() + " --out " + (dir / "x").string())
+                .exit_code,
+            0);
+  const auto no_depth = run_cli("eval-pose --odometry-dir " + (dir / "odom").string() + " --sequence 00 --model " +
+                                (dir / "x" / "pose.pt").string() + " --refine-steps 3");
+  EXPECT_EQ(no_depth.exit_code, 1);
+  EXPECT_NE(no_depth.output.find("--refine-steps needs a depth network: --depth-model"), std::string::npos)
+      << no_depth.output;
+  const auto with_depth = run_cli("eval-pose --odometry-dir " + (dir / "odom").string() + " --sequence 00 --model " +
+                                  (dir / "x" / "pose.pt").string() + " --depth-model " +
+                                  (dir / "x" / "depth.pt").string() + " --refine-steps 3 --refine-levels 2");
+  EXPECT_EQ(with_depth.exit_code, 0) << with_depth.output;
   const auto baselines = read_text_file((run / "heldout_baselines.json").string());
   EXPECT_NE(baselines.find("\"mean_depth\""), std::string::npos) << baselines;
   EXPECT_NE(baselines.find("\"mean_odometry\""), std::string::npos) << baselines;
