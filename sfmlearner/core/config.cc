@@ -85,6 +85,7 @@ void visit(Config& c, Visitor& v) {
   });
   v.section("train", [&] {
     v.field("steps", c.train.steps);
+    v.field("max_seconds", c.train.max_seconds);
     v.field("seed", c.train.seed);
     v.field("device", c.train.device);
     v.field("out_dir", c.train.out_dir);
@@ -318,6 +319,7 @@ void Config::validate(const std::string& o) const {
   require(optim.step_size >= 1, o, "optim.step_size", optim.step_size, "expected >= 1");
   require(optim.gamma > 0 && optim.gamma <= 1, o, "optim.gamma", optim.gamma, "expected (0, 1]");
   require(train.steps >= 1, o, "train.steps", train.steps, "expected >= 1");
+  require(train.max_seconds >= 0, o, "train.max_seconds", train.max_seconds, "expected >= 0 (0: no time budget)");
   require(std::regex_match(train.device, std::regex("auto|cpu|cuda(:[0-9]+)?")), o, "train.device", train.device,
           "expected auto, cpu, cuda or cuda:N");
   require(!train.out_dir.empty(), o, "train.out_dir", "''", "expected a folder");

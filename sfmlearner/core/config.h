@@ -71,6 +71,7 @@ enum class Oracle {
 
 struct TrainConfig {
   int64_t steps = 200000;
+  double max_seconds = 0;          // > 0: stop after the step that passes this much training time (a time budget)
   uint64_t seed = 0;
   std::string device = "auto";     // auto | cpu | cuda | cuda:N
   std::string out_dir = "runs/default";

@@ -65,7 +65,7 @@ void HeldOutHook::before_train(Trainer& t) {
 
 void HeldOutHook::after_step(Trainer& t, const StepResult& r, const Batch&) {
   const auto& c = t.config();
-  if (c.eval.every <= 0 || (r.step % c.eval.every != 0 && r.step != c.train.steps)) return;
+  if (c.eval.every <= 0 || (r.step % c.eval.every != 0 && !r.last)) return;
   run(t);
 }
 

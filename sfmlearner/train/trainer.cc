@@ -368,7 +368,7 @@ class LogHook : public Hook {
     row.push_back(disp.gt(models::kMinDisp + 0.99 * models::kDispScale).to(disp.dtype()).mean());
     row.push_back(trans);
     window_.push_back(torch::stack(row));
-    const bool last = r.step == c.steps;
+    const bool last = r.last;
     // The first step gets its own row: the curves start at the untrained networks.
     if (r.step % c.log_every == 0 || last || r.step == 1) flush_window(t, r);
     if (write_files_ && c.image_every > 0 && (r.step % c.image_every == 0 || r.step == 1)) log_images(t, r, batch);
@@ -536,7 +536,7 @@ class ValidationHook : public Hook {
 
   void after_step(Trainer& t, const StepResult& r, const Batch&) override {
     const auto& c = t.config().train;
-    if (c.val_every <= 0 || (r.step % c.val_every != 0 && r.step != c.steps)) return;
+    if (c.val_every <= 0 || (r.step % c.val_every != 0 && !r.last)) return;
     const auto m = t.evaluate(batches_);
     spdlog::info("step {}: validation loss {:.5f} (photometric {:.5f}) over {} batches", r.step, m.at("total"),
                  m.at("photometric"), batches_.size());
@@ -569,7 +569,7 @@ class CheckpointHook : public Hook {
  public:
   void after_step(Trainer& t, const StepResult& r, const Batch&) override {
     const auto& c = t.config().train;
-    if (r.step % c.checkpoint_every == 0 || r.step == c.steps) save(t);
+    if (r.step % c.checkpoint_every == 0 || r.last) save(t);
   }
 
  private:
@@ -626,6 +626,11 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
   // batch_size snippets make one global batch.
   std::unique_ptr<ProcessGroup> group;
   if (options.dist.distributed()) {
+    // Each rank's clock would stop it at its own step, and the others would
+    // wait for it in the next gradient exchange.
+    if (config.train.max_seconds > 0) {
+      throw Error("train.max_seconds: a time budget is not supported with data-parallel ranks (set train.steps)");
+    }
     const DistEnv& env = options.dist;
     group = std::make_unique<ProcessGroup>(
         env, device, config.train.dist_backend,
@@ -675,12 +680,21 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
                  config.optim.batch_size, options.dist.world_size);
   }
   for (auto& h : hooks) h->before_train(trainer);
-  while (trainer.step() < config.train.steps) {
+  const auto started = std::chrono::steady_clock::now();
+  bool out_of_time = false;
+  while (trainer.step() < config.train.steps && !out_of_time) {
     for (auto& h : hooks) h->before_step(trainer, trainer.step() + 1);
     const Batch batch = loader.next().to(device);
-    const StepResult r = trainer.train_step(batch);
+    StepResult r = trainer.train_step(batch);
     kill_point("step");
+    const double spent = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    out_of_time = config.train.max_seconds > 0 && spent >= config.train.max_seconds;
+    r.last = r.step == config.train.steps || out_of_time;
     for (auto& h : hooks) h->after_step(trainer, r, batch);
+  }
+  if (out_of_time && options.is_main_rank()) {
+    spdlog::info("train.max_seconds ({:.0f} s) spent at step {} of {}", config.train.max_seconds, trainer.step(),
+                 config.train.steps);
   }
   for (auto& h : hooks) h->after_train(trainer);
   if (group) group->barrier();  // rank 0's last checkpoint is written before any rank reports success

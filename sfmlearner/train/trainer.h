@@ -25,6 +25,7 @@ torch::Device resolve_device(const std::string& name);
 
 struct StepResult {
   int64_t step = 0;  // the step just completed (1-based)
+  bool last = false;  // the run's last step: train.steps reached, or train.max_seconds spent
   losses::LossTerms terms;
   torch::Tensor disparity;       // [B,1,H,W] full-resolution disparity (detached)
   torch::Tensor explainability;  // [B,N,H,W] masks (detached), undefined without them

@@ -97,6 +97,25 @@ TEST(TrainCli, ResumeThroughTheCommandLineIsBitExact) {
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i])) << i;
 }
 
+// train.max_seconds: a time budget ends the run at the step that spends it,
+// with that step's checkpoint and its log row, as a run that reached train.steps.
+TEST(TrainCli, ATimeBudgetEndsTheRunWithACheckpointOfItsLastStep) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 10, 3, 32, 64);
+  const auto cfg = write_config(dir, "data: {root: " + (dir / "data").string() + ", height: 32, width: 64}\n"
+                                         "model: {width_mult: 0.125}\n"
+                                         "optim: {batch_size: 2}\n"
+                                         "train: {steps: 100000, max_seconds: 0.001, device: cpu, log_every: 50, "
+                                         "checkpoint_every: 1000, val_every: 0}\n");
+  const auto r = run_cli("train --config " + cfg + " --out " + (dir / "a").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("train.max_seconds (0 s) spent at step 1 of 100000"), std::string::npos) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir / "a" / "ckpt_00000001.pt"));
+  const auto bad = run_cli("train --config " + cfg + " --set train.max_seconds=-1");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.output.find("train.max_seconds"), std::string::npos) << bad.output;
+}
+
 std::vector<std::vector<std::string>> csv_rows(const std::filesystem::path& csv) {
   std::ifstream in(csv);
   std::string line;
