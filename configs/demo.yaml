@@ -4,7 +4,7 @@ data:
   seq_length: 3
   height: 64
   width: 208
-  num_workers: 1
+  num_workers: 0
   prefetch: 2
   random_scale_crop: true
 model:
