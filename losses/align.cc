@@ -88,16 +88,22 @@ Tensor align_poses(const Tensor& target, const Tensor& sources, const Tensor& de
       }
     }
     const auto all = torch::stack(moves);  // [C, M, 4, 4]
+    // One scale (its row of yaws) at a time, so memory holds one row's warps.
+    const int64_t row = static_cast<int64_t>(yaws.size());
     auto rep = [&](const Tensor& x) {
       auto sizes = x.sizes().vec();
-      sizes.insert(sizes.begin(), cands);
+      sizes.insert(sizes.begin(), row);
       auto e = x.unsqueeze(0).expand(sizes);
       sizes.erase(sizes.begin());
-      sizes[0] *= cands;
+      sizes[0] *= row;
       return e.reshape(sizes);
     };
-    const auto errors =
-        source_errors(rep(t_l), rep(s_l), rep(depth_l), rep(K_l), all.reshape({cands * m, 4, 4})).view({cands, m});
+    const auto t_r = rep(t_l), s_r = rep(s_l), depth_r = rep(depth_l), K_r = rep(K_l);
+    std::vector<Tensor> rows;
+    for (int64_t first = 0; first < cands; first += row) {
+      rows.push_back(source_errors(t_r, s_r, depth_r, K_r, all.narrow(0, first, row).reshape({row * m, 4, 4})));
+    }
+    const auto errors = torch::cat(rows).view({cands, m});
     const auto best = errors.argmin(0);  // [M]
     guess = all.permute({1, 0, 2, 3}).gather(1, best.view({m, 1, 1, 1}).expand({m, 1, 4, 4})).squeeze(1).clone();
   }
