@@ -8,7 +8,7 @@
 #   bash scripts/gpu_train.sh [--device cuda|cpu] [--minutes M] [--drives N] [--out DIR]
 #                             [--sfmlearner BINARY] [--tiny]
 #
-# --minutes is the training time of both runs together (default 8, so that
+# --minutes is the training time of both runs together (default 6, so that
 # with the build and the world the script ends within 10 minutes on a GPU).
 # --device cuda builds build-gpu/ against the CUDA LibTorch that the
 # machine's PyTorch ships (as scripts/gpu_check.sh does); the rest of the
@@ -17,7 +17,7 @@
 # packages unpacked with dpkg -x). --device cpu uses build/ (or
 # --sfmlearner). --tiny: a world and sizes small enough for the test suite.
 set -euo pipefail
-device=cuda minutes=8 drives=20 out=gpu_out bin="" tiny=0
+device=cuda minutes=6 drives=20 out=gpu_out bin="" tiny=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --device) device=$2; shift 2 ;;
