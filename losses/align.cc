@@ -62,7 +62,7 @@ Tensor align_poses(const Tensor& target, const Tensor& sources, const Tensor& de
   auto turned = [&](const Tensor& R, double scale) {
     auto T = o.translation
                  ? torch::matmul(geometry::to_homogeneous(torch::cat(
-                                     {R.expand({guess.size(0), 3, 3}), torch::zeros({guess.size(0), 3, 1})}, 2)),
+                                     {R.expand({guess.size(0), 3, 3}), torch::zeros({guess.size(0), 3, 1}, guess.options())}, 2)),
                                  guess)
                  : guess.clone();
     if (!o.translation) T.narrow(1, 0, 3).narrow(2, 0, 3) = torch::matmul(R, guess.narrow(1, 0, 3).narrow(2, 0, 3));
@@ -109,7 +109,7 @@ Tensor align_poses(const Tensor& target, const Tensor& sources, const Tensor& de
   }
 
   // The correction (t, Euler angles); without o.translation only its angles are free.
-  auto free = torch::zeros({b * n, o.translation ? 6 : 3}, target.options().dtype(torch::kFloat)).requires_grad_(true);
+  auto free = torch::zeros({b * n, o.translation ? 6 : 3}, guess.options()).requires_grad_(true);
   auto motion = [&] {
     if (o.translation) return torch::matmul(geometry::to_homogeneous(geometry::pose_vec_to_mat(free)), guess);
     const auto R = torch::matmul(geometry::euler_to_matrix(free), guess.narrow(1, 0, 3).narrow(2, 0, 3));

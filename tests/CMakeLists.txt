@@ -68,18 +68,19 @@ if(SFM_BUILD_APP)
 endif()
 
 # The GPU recipe's script, run as the suite can: on the CPU, tiny sizes, and a
-# budget (0.3 s a run) that stops both runs before their 20 steps, so each
+# budget (0.06 s a run) that stops both runs before their 20 steps, so each
 # curve ends at the step that spent it.
 if(TARGET sfmlearner_cli)
   set(SFM_GPU_TINY "${CMAKE_CURRENT_BINARY_DIR}/gpu_train_tiny")
   add_test(NAME GpuTrainScript.RunsOnTheCpuWithinItsBudget
     COMMAND bash -c "set -e; rm -rf '${SFM_GPU_TINY}'
-      bash scripts/gpu_train.sh --device cpu --tiny --minutes 0.01 --out '${SFM_GPU_TINY}' \
+      bash scripts/gpu_train.sh --device cpu --tiny --minutes 0.001 --out '${SFM_GPU_TINY}' \
         --sfmlearner '$<TARGET_FILE:sfmlearner_cli>' > '${SFM_GPU_TINY}.log' 2>&1 || { cat '${SFM_GPU_TINY}.log'; exit 1; }
       for r in b4 b16; do
         last=$(tail -1 '${SFM_GPU_TINY}'/run_$r/heldout.csv | cut -d, -f1)
         echo \"$r: curve ends at step $last\"
-        [ \"$last\" -gt 0 ] && [ \"$last\" -lt 20 ]
+        [ \"$last\" -gt 0 ] || exit 1
+        [ \"$last\" -lt 20 ] || exit 1
       done
       grep -q 'train.max_seconds (0 s) spent at step' '${SFM_GPU_TINY}.log'
       grep -q 'gpu_train.sh: .* s in all on cpu' '${SFM_GPU_TINY}.log'"

@@ -68,7 +68,8 @@ void add_eval_pose_command(CLI::App& app) {
   cmd->add_flag_callback("--refine-rotation-only", [o] { o->refine.translation = false; },
                          "Refine the rotation alone, keeping the pose network's translation");
   cmd->add_option("--depth-model", o->depth_model,
-                  "Depth network for --refine-steps: depth.pt or a checkpoint (default: --checkpoint)");
+                  "Depth network for --refine-steps: depth.pt or a checkpoint (default: the --checkpoint's DispNet; "
+                  "needed with --model)");
   cmd->callback([o] {
     const auto r = eval::run_eval_pose(*o);
     if (o->model.empty() && o->predictions.empty()) {

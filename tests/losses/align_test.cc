@@ -55,10 +55,12 @@ double translation_error(const Tensor& a, const Tensor& b) {
   return (a.narrow(-2, 0, 3).select(-1, 3) - b.narrow(-2, 0, 3).select(-1, 3)).norm(2, -1).max().item<double>();
 }
 
-// A guess turned 0.05 rad the wrong way with half the translation.
+// A guess turned 0.05 rad the wrong way with 0.6 of the translation: neither
+// is a point of the start-up grid (yaws 0.02 apart, scales 1.4 and 2.0 give
+// 0.84 and 1.2), so the descent must close what the grid leaves.
 Tensor bad_guess(const Tensor& truth) {
   auto guess = truth.clone();
-  guess.narrow(-2, 0, 3).select(-1, 3).mul_(0.5);
+  guess.narrow(-2, 0, 3).select(-1, 3).mul_(0.6);
   const auto ry = geometry::euler_to_matrix(torch::tensor({{0.0, -0.05, 0.0}}));
   for (int64_t i = 0; i < guess.size(0); ++i) {
     guess[i][0].narrow(0, 0, 3) = torch::matmul(ry[0], guess[i][0].narrow(0, 0, 3));
@@ -77,7 +79,7 @@ TEST(AlignPoses, RecoversTheMotionThatExplainsTheFrames) {
   const double rot_before = rotation_error(guess, s.truth), rot_after = rotation_error(refined, s.truth);
   const double t_before = translation_error(guess, s.truth), t_after = translation_error(refined, s.truth);
   EXPECT_LT(rot_after, 0.1 * rot_before) << rot_before << " -> " << rot_after;
-  EXPECT_LT(t_after, 0.15 * t_before) << t_before << " -> " << t_after;
+  EXPECT_LT(t_after, 0.1 * t_before) << t_before << " -> " << t_after;
   // Off, it returns the guess untouched.
   o.steps = 0;
   EXPECT_TRUE(torch::equal(align_poses(s.target, s.sources, s.depth, s.K, guess, o), guess));
@@ -86,7 +88,7 @@ TEST(AlignPoses, RecoversTheMotionThatExplainsTheFrames) {
 TEST(AlignPoses, RotationOnlyKeepsTheTranslationAndFixesTheTurn) {
   const auto s = make_scene(48, 144);
   auto guess = s.truth.clone();
-  const auto ry = geometry::euler_to_matrix(torch::tensor({{0.0, 0.06, 0.0}}));
+  const auto ry = geometry::euler_to_matrix(torch::tensor({{0.0, 0.05, 0.0}}));  // off the grid by 0.01
   for (int64_t i = 0; i < 2; ++i) guess[i][0].narrow(0, 0, 3) = torch::matmul(ry[0], guess[i][0].narrow(0, 0, 3));
   AlignOptions o;
   o.steps = 40;
