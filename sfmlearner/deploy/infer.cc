@@ -71,14 +71,6 @@ std::string frame_name(int64_t i) {
   return b;
 }
 
-void imwrite_checked(const fs::path& path, const cv::Mat& img) {
-  // Written under a temporary name, then renamed, so a stopped run leaves no half-written picture.
-  const fs::path tmp = path.parent_path() / (path.stem().string() + ".tmp." + std::to_string(::getpid()) +
-                                             path.extension().string());
-  if (!cv::imwrite(tmp.string(), img)) fail(path.string(), "cannot write the image");
-  fs::rename(tmp, path);
-}
-
 std::vector<Eigen::Matrix4d> ground_truth_poses(const std::string& gt) {
   if (fs::is_directory(gt)) {
     // A KITTI raw drive folder: camera 2 poses from its oxts and the date folder's calibration.
@@ -166,14 +158,14 @@ InferDepthResult run_infer_depth(const InferDepthOptions& o) {
     cv::Mat depth = 1.0 / disp_full;
     const cv::Mat colour =
         colorize_disparity(torch::from_blob(disp_full.data, {disp_full.rows, disp_full.cols}, torch::kFloat));
-    imwrite_checked(out / (name + "_disp.png"), colour);
+    write_image(out / (name + "_disp.png"), colour);
     if (o.write_npy) {
       write_npy((out / (name + "_depth.npy")).string(), {depth.rows, depth.cols}, depth.ptr<float>());
     }
     if (o.write_png16) {
       cv::Mat d16;
       depth.convertTo(d16, CV_16U, 256.0);  // saturates at 65535 (256 m of relative depth)
-      imwrite_checked(out / (name + "_depth.png"), d16);
+      write_image(out / (name + "_depth.png"), d16);
     }
     if (source.is_video() && o.write_video) {
       cv::Mat panel;
@@ -234,7 +226,7 @@ InferPoseResult run_infer_pose(const InferPoseOptions& o) {
       int k = 0;
       for (int i = 0; i < L; ++i) {
         if (i == L / 2) continue;
-        imwrite_checked(out / "masks" / (names[L / 2] + "_" + names[i] + ".png"), mask_to_mat(m[k++]));
+        write_image(out / "masks" / (names[L / 2] + "_" + names[i] + ".png"), mask_to_mat(m[k++]));
       }
     }
     window.pop_front();

@@ -21,6 +21,7 @@
 #include "sfmlearner/io/image_io.h"
 #include "sfmlearner/io/kitti.h"
 #include "sfmlearner/io/npy.h"
+#include "sfmlearner/io/visualize.h"
 
 namespace sfm::eval {
 
@@ -42,6 +43,7 @@ void progress(const char* what, size_t i, size_t n) {
 
 EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
+  if (o.pictures && o.out_dir.empty()) throw OptionError("eval-depth: {pictures} are written under {out_dir}; give it");
   if (static_cast<int>(!o.model.empty()) + static_cast<int>(!o.predictions.empty()) + static_cast<int>(o.network != nullptr) != 1) {
     throw OptionError("eval-depth: give exactly one of {model} (an exported model or a training checkpoint), "
                       "{predictions} or a network in memory");
@@ -130,6 +132,17 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
     std::snprintf(row, sizeof(row), "%s,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%lld\n", t.line.c_str(), m.abs_rel,
                   m.sq_rel, m.rmse, m.rmse_log, m.a1, m.a2, m.a3, m.scale, static_cast<long long>(m.pixels));
     per_image += row;
+    if (o.pictures) {
+      const fs::path dir = fs::path(o.out_dir) / "pictures";
+      fs::create_directories(dir);
+      char name[32];
+      std::snprintf(name, sizeof(name), "%04zu_", i);
+      const cv::Mat image = read_color_image(t.image);
+      cv::Mat gt_at_image = gt;
+      if (gt.size() != image.size()) cv::resize(gt, gt_at_image, image.size(), 0, 0, cv::INTER_NEAREST);
+      write_image(dir / (name + fs::path(t.image).stem().string() + ".png"),
+                  depth_comparison(image, pred_small * m.scale, gt_at_image));
+    }
     if (!mean_map.empty()) {
       cv::Mat b;
       cv::resize(mean_map, b, gt.size(), 0, 0, cv::INTER_LINEAR);

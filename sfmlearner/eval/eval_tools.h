@@ -31,6 +31,7 @@ struct EvalDepthOptions {
   std::string out_dir;           // predictions.npy, per_image.csv, summary.md, summary.tex
   std::string name = "ours";
   bool skip_missing = false;
+  bool pictures = false;         // also out_dir/pictures/: image, median-scaled prediction, ground truth per test frame
   DepthEvalOptions protocol;
 };
 

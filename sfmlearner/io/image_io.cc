@@ -7,6 +7,8 @@
 #include <cctype>
 #include <cstring>
 
+#include <unistd.h>
+
 #include "sfmlearner/core/error.h"
 #include "sfmlearner/core/text_io.h"
 
@@ -93,6 +95,13 @@ std::vector<std::string> list_images(const std::filesystem::path& dir) {
   }
   std::sort(out.begin(), out.end());
   return out;
+}
+
+void write_image(const std::filesystem::path& path, const cv::Mat& image) {
+  const std::filesystem::path tmp =
+      path.parent_path() / (path.stem().string() + ".tmp." + std::to_string(::getpid()) + path.extension().string());
+  if (!cv::imwrite(tmp.string(), image)) fail(path.string(), "cannot write the image");
+  std::filesystem::rename(tmp, path);
 }
 
 }  // namespace sfm

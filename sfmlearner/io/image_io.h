@@ -24,6 +24,11 @@ cv::Mat read_color_image(const std::string& path);
 // `what` says where that size comes from, e.g. "the drive's other frames".
 cv::Mat read_color_image(const std::string& path, cv::Size expected, const std::string& what);
 
+// Writes an image (any format cv::imwrite knows by the extension) under a
+// temporary name, then renames it, so a stopped run leaves no half-written
+// picture; an error names the file.
+void write_image(const std::filesystem::path& path, const cv::Mat& image);
+
 // Opens a video file with the backends that read files (FFmpeg, then
 // GStreamer). cv::VideoCapture's default tries every backend, camera ones
 // too: for a file it cannot read, its gphoto2 backend probes USB cameras.

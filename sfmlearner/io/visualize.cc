@@ -41,6 +41,44 @@ cv::Mat colorize_disparity(const torch::Tensor& disparity) {
   return color;
 }
 
+namespace {
+// Inverse depth min_depth / d in [0, 1] -> magma; non-positive depth -> black.
+cv::Mat inverse_depth_colour(const cv::Mat& depth, double min_depth) {
+  cv::Mat gray(depth.size(), CV_8UC1, cv::Scalar(0));
+  for (int y = 0; y < depth.rows; ++y)
+    for (int x = 0; x < depth.cols; ++x) {
+      const float d = depth.at<float>(y, x);
+      if (d > 0) gray.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(255.0 * std::min(1.0, min_depth / d));
+    }
+  cv::Mat colour;
+  cv::applyColorMap(gray, colour, cv::COLORMAP_MAGMA);
+  colour.setTo(cv::Scalar(0, 0, 0), depth <= 0);
+  return colour;
+}
+}  // namespace
+
+cv::Mat depth_comparison(const cv::Mat& image, const cv::Mat& pred_depth, const cv::Mat& gt_depth, double min_depth) {
+  TORCH_CHECK(image.type() == CV_8UC3 && pred_depth.type() == CV_32F && gt_depth.type() == CV_32F,
+              "depth_comparison: expected an 8-bit BGR image and float depths");
+  TORCH_CHECK(gt_depth.size() == image.size(), "depth_comparison: the ground truth must have the image's size");
+  cv::Mat pred;
+  cv::resize(pred_depth, pred, image.size(), 0, 0, cv::INTER_LINEAR);
+  // Sparse ground truth: each point grown to a 3 x 3 dot (the nearest depth
+  // wins where dots meet), so a scan reads as a picture.
+  cv::Mat inv_gt(gt_depth.size(), CV_32F, cv::Scalar(0));
+  cv::divide(1.0, gt_depth, inv_gt);
+  inv_gt.setTo(0, gt_depth <= 0);
+  cv::Mat grown;
+  cv::dilate(inv_gt, grown, cv::Mat::ones(3, 3, CV_8U));
+  cv::Mat gt(gt_depth.size(), CV_32F, cv::Scalar(0));
+  cv::divide(1.0, grown, gt);
+  gt.setTo(0, grown <= 0);
+  cv::Mat panel;
+  cv::vconcat(std::vector<cv::Mat>{image, inverse_depth_colour(pred, min_depth), inverse_depth_colour(gt, min_depth)},
+              panel);
+  return panel;
+}
+
 cv::Mat mask_to_mat(const torch::Tensor& mask) {
   auto m = (to_hw(mask) * 255).clamp(0, 255).to(torch::kUInt8).contiguous();
   return cv::Mat(static_cast<int>(m.size(0)), static_cast<int>(m.size(1)), CV_8UC1, m.data_ptr<uint8_t>()).clone();

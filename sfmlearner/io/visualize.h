@@ -15,6 +15,14 @@ cv::Mat image_to_mat(const torch::Tensor& image);
 // [H,W] or [1,H,W] disparity -> magma colour map, normalised by its 95th
 // percentile as the reference visualises it (8-bit BGR).
 cv::Mat colorize_disparity(const torch::Tensor& disparity);
+// One test frame as eval-depth --pictures draws it: the image (8-bit BGR) over
+// the predicted depth (CV_32F, any size, already median-scaled) over the
+// ground truth (CV_32F at the image's size, 0 where there is none: sparse
+// velodyne points are drawn as 3 x 3 dots), both as inverse depth in one magma
+// scale, so equal colours are equal depths: white-yellow is min_depth or
+// nearer, black is far or no ground truth.
+cv::Mat depth_comparison(const cv::Mat& image, const cv::Mat& pred_depth, const cv::Mat& gt_depth,
+                         double min_depth = 3.0);
 // [H,W] or [1,H,W] in [0, 1] -> 8-bit gray.
 cv::Mat mask_to_mat(const torch::Tensor& mask);
 // Top view (x right, z forward) of a predicted trajectory (red, its positions

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include <fstream>
 
 #include "sfmlearner/core/error.h"
@@ -125,6 +128,78 @@ TEST(EvalDepth, RealDriveGroundTruthScaledPredictionsAndNoise) {
   const auto res = run_eval_depth(o);
   EXPECT_NEAR(res.mean.abs_rel, expected, 1e-6);
   EXPECT_GT(res.mean.abs_rel, 0.05);
+}
+
+TEST(EvalDepth, PicturesShowTheImageOurDepthAndTheScanInOneColourScale) {
+  SFM_REQUIRE_SHARED_DATA();
+  TempDir dir;
+  const auto kitti = sfm::testing::shared_data() / "kitti_raw";
+  const fs::path list = dir / "three.txt";
+  {
+    std::ifstream in(drive13_list(dir));
+    std::ofstream out(list);
+    std::string line;
+    for (int i = 0; i < 3 && std::getline(in, line); ++i) out << line << "\n";
+  }
+  const auto items = read_test_files(kitti.string(), list.string(), false, nullptr);
+  ASSERT_EQ(items.size(), 3u);
+  // Predictions 3.7 x the scan (0 between its points): after median scaling
+  // our depth is the scan's, so both must take the same colours.
+  std::vector<float> scaled;
+  std::vector<cv::Mat> gts;
+  for (const auto& t : items) {
+    gts.push_back(ground_truth(t, kitti::GtDepth::VeloX));
+    const cv::Mat s = gts.back() * 3.7;
+    scaled.insert(scaled.end(), s.ptr<float>(), s.ptr<float>() + s.total());
+  }
+  write_npy((dir / "scaled.npy").string(), {3, 375, 1242}, scaled.data());
+  const std::string base = "eval-depth --kitti-dir " + kitti.string() + " --test-files " + list.string() +
+                           " --predictions " + (dir / "scaled.npy").string() + " --pictures";
+  const auto no_out = sfm::testing::run_cli(base);
+  EXPECT_NE(no_out.exit_code, 0);
+  EXPECT_NE(no_out.output.find("--pictures are written under --out"), std::string::npos) << no_out.output;
+  const auto r = sfm::testing::run_cli(base + " --out " + (dir / "out").string());
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+
+  for (size_t i = 0; i < items.size(); ++i) {
+    char name[64];
+    std::snprintf(name, sizeof(name), "%04zu_%s.png", i, fs::path(items[i].image).stem().string().c_str());
+    const cv::Mat panel = cv::imread((dir / "out/pictures" / name).string(), cv::IMREAD_COLOR);
+    ASSERT_FALSE(panel.empty()) << name;
+    ASSERT_EQ(panel.size(), cv::Size(1242, 3 * 375));
+    const cv::Mat image = cv::imread(items[i].image, cv::IMREAD_COLOR);
+    EXPECT_EQ(cv::norm(panel.rowRange(0, 375), image, cv::NORM_INF), 0.0) << "the top third is the test image";
+    const cv::Mat ours = panel.rowRange(375, 750), scan = panel.rowRange(750, 1125);
+    // Every scan point in our depth's row: magma of 255 * min(1, 3 m / depth).
+    const cv::Mat& gt = gts[i];
+    cv::Mat grey(gt.size(), CV_8UC1, cv::Scalar(0)), magma;
+    for (int y = 0; y < gt.rows; ++y)
+      for (int x = 0; x < gt.cols; ++x)
+        if (gt.at<float>(y, x) > 0)
+          grey.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(255.0 * std::min(1.0, 3.0 / gt.at<float>(y, x)));
+    cv::applyColorMap(grey, magma, cv::COLORMAP_MAGMA);
+    int64_t points = 0, same = 0, lit = 0, dark_far = 0, far = 0;
+    for (int y = 0; y < gt.rows; ++y)
+      for (int x = 0; x < gt.cols; ++x) {
+        if (gt.at<float>(y, x) > 0) {
+          ++points;
+          same += cv::norm(ours.at<cv::Vec3b>(y, x), magma.at<cv::Vec3b>(y, x), cv::NORM_INF) <= 2;
+          lit += scan.at<cv::Vec3b>(y, x) != cv::Vec3b(0, 0, 0);
+          continue;
+        }
+        // Two pixels from every scan point: no ground truth drawn there, and we predicted 0 there.
+        const cv::Rect box = cv::Rect(x - 2, y - 2, 5, 5) & cv::Rect(0, 0, gt.cols, gt.rows);
+        if (cv::countNonZero(gt(box) > 0) == 0) {
+          ++far;
+          dark_far += scan.at<cv::Vec3b>(y, x) == cv::Vec3b(0, 0, 0) && ours.at<cv::Vec3b>(y, x) == cv::Vec3b(0, 0, 0);
+        }
+      }
+    EXPECT_GT(points, 10000);
+    EXPECT_GT(same, points * 99 / 100) << name;
+    EXPECT_EQ(lit, points) << name;
+    EXPECT_GT(far, 100000);
+    EXPECT_EQ(dark_far, far) << name;
+  }
 }
 
 TEST(EvalDepth, MissingFilesAreListedOrSkipped) {
