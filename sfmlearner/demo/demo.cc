@@ -22,6 +22,7 @@
 #include "sfmlearner/io/kitti.h"
 #include "sfmlearner/io/visualize.h"
 #include "sfmlearner/synth/synth.h"
+#include "sfmlearner/train/heldout.h"
 #include "sfmlearner/train/trainer.h"
 
 namespace sfm {
@@ -119,27 +120,6 @@ void synthesise(const DemoOptions& o, const fs::path& world, const fs::path& odo
     synth::generate(q);
     write_file_atomic((odom / "synth_key.txt").string(), key);
   }
-}
-
-std::vector<LearningCurvePoint> read_learning_curve(const fs::path& csv) {
-  std::vector<LearningCurvePoint> out;
-  if (!fs::exists(csv)) return out;
-  std::istringstream in(read_text_file(csv.string()));
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || line.rfind("step", 0) == 0) continue;
-    std::vector<std::string> f;
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) f.push_back(cell);
-    f.resize(11);
-    LearningCurvePoint p;
-    p.step = std::stoll(f[0]);
-    if (!f[1].empty()) p.abs_rel = std::stod(f[1]);
-    if (!f[8].empty()) p.ate = std::stod(f[8]);
-    out.push_back(p);
-  }
-  return out;
 }
 
 cv::Mat depth_colour(const cv::Mat& depth) {

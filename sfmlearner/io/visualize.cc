@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "sfmlearner/core/error.h"
+#include "sfmlearner/io/image_io.h"
 
 namespace sfm {
 
@@ -119,7 +120,7 @@ void draw_trajectory(const std::vector<Eigen::Matrix4d>& gt, const std::vector<E
   std::snprintf(label, sizeof(label), "%s, %.0f m across", title.empty() ? "top view (x right, z forward)" : title.c_str(),
                 span);
   cv::putText(img, label, cv::Point(20, img.rows - 10), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(80, 80, 80), 1);
-  if (!cv::imwrite(path, img)) fail(path, "cannot write the trajectory plot");
+  write_image(path, img);
 }
 
 
@@ -182,7 +183,7 @@ void draw_learning_curve(const std::vector<LearningCurvePoint>& points, double d
     x += pw + left;
   }
   if (!py.empty()) curve_panel(img, cv::Rect(x, top, pw, ph), ps, py, pose_baseline, "pose 5-frame ATE (ours)", "mean odometry");
-  if (!cv::imwrite(path, img)) fail(path, "cannot write the learning curve");
+  write_image(path, img);
 }
 
 }  // namespace sfm

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "sfmlearner/core/text_io.h"
 #include "sfmlearner/deploy/predictor.h"
@@ -55,6 +56,27 @@ namespace {
 constexpr const char* kHeader = "step,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3,ate,ate_std,negative_scale_snippets,depth_range\n";
 
 }  // namespace
+
+std::vector<LearningCurvePoint> read_learning_curve(const std::filesystem::path& csv) {
+  std::vector<LearningCurvePoint> out;
+  if (!fs::exists(csv)) return out;
+  std::istringstream in(read_text_file(csv.string()));
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || line.rfind("step", 0) == 0) continue;
+    std::vector<std::string> f;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) f.push_back(cell);
+    f.resize(11);
+    LearningCurvePoint p;
+    p.step = std::stoll(f[0]);
+    if (!f[1].empty()) p.abs_rel = std::stod(f[1]);
+    if (!f[8].empty()) p.ate = std::stod(f[8]);
+    out.push_back(p);
+  }
+  return out;
+}
 
 void HeldOutHook::before_train(Trainer& t) {
   if (t.config().eval.every <= 0) return;
@@ -108,6 +130,7 @@ void HeldOutHook::run(Trainer& t) {
       << num(hd, d.rmse_log) << "," << num(hd, d.a1) << "," << num(hd, d.a2) << "," << num(hd, d.a3) << ","
       << num(hp, latest_.ate.mean) << "," << num(hp, latest_.ate.std) << ","
       << (hp ? std::to_string(latest_.negative_scale) : std::string()) << "," << num(hd, d.range) << "\n";
+  out.close();
   nlohmann::json j;
   const auto& m = baselines_.mean_depth;
   if (baselines_.has_depth) {
@@ -117,6 +140,9 @@ void HeldOutHook::run(Trainer& t) {
     j["mean_odometry"] = {{"ate_mean", baselines_.mean_odometry.mean}, {"ate_std", baselines_.mean_odometry.std}};
   }
   write_file_atomic((dir / "heldout_baselines.json").string(), j.dump(2) + "\n");
+  draw_learning_curve(read_learning_curve(csv), baselines_.has_depth ? m.abs_rel : 0,
+                      baselines_.has_pose ? baselines_.mean_odometry.mean : 0, (dir / "learning_curve.png").string(),
+                      "held-out learning curve, " + dir.filename().string() + ", step " + std::to_string(latest_.step));
 }
 
 }  // namespace sfm

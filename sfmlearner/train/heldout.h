@@ -4,9 +4,12 @@
 #pragma once
 
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
+#include "sfmlearner/io/visualize.h"
 #include "sfmlearner/metrics/metrics.h"
 #include "sfmlearner/train/trainer.h"
 
@@ -30,8 +33,13 @@ struct HeldOutBaselines {
 // The depth baseline is computed when `baselines` lacks it.
 HeldOutPoint evaluate_held_out(Trainer& trainer, HeldOutBaselines& baselines);
 
+// The rows of a heldout.csv (steps, abs_rel and ATE; -1 where not
+// evaluated); none when the file is absent.
+std::vector<LearningCurvePoint> read_learning_curve(const std::filesystem::path& csv);
+
 // Every eval.every steps, at step 0 of a fresh run and at the last step:
-// heldout.csv (one row per evaluation) and heldout_baselines.json in
+// heldout.csv (one row per evaluation), heldout_baselines.json and
+// learning_curve.png (the curve so far, each baseline a dashed line) in
 // train.out_dir; `latest` for the log hook (metrics.csv, metrics.jsonl, TensorBoard).
 class HeldOutHook : public Hook {
  public:

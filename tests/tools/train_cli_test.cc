@@ -10,6 +10,7 @@
 #include "sfmlearner/core/checkpoint.h"
 #include "sfmlearner/core/text_io.h"
 #include "sfmlearner/data/dataset.h"
+#include "sfmlearner/train/heldout.h"
 #include "sfmlearner/train/trainer.h"
 #include "tests/synthetic_snippets.h"
 #include "tests/test_util.h"
@@ -185,6 +186,18 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
     EXPECT_LE(a1, 1.0);
     EXPECT_GT(ate, 0.0);
   }
+  // The curve as the library reads it back, and drawn beside the run: two
+  // panels (depth and pose), so 1050 x 400.
+  const auto curve = read_learning_curve(run / "heldout.csv");
+  ASSERT_EQ(curve.size(), 4u);
+  for (size_t i = 0; i < curve.size(); ++i) {
+    EXPECT_EQ(curve[i].step, 2 * static_cast<int64_t>(i));
+    EXPECT_NEAR(curve[i].abs_rel, std::stod(rows[i + 1][1]), 1e-9);
+    EXPECT_NEAR(curve[i].ate, std::stod(rows[i + 1][8]), 1e-9);
+  }
+  const cv::Mat picture = cv::imread((run / "learning_curve.png").string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(picture.empty());
+  EXPECT_EQ(picture.size(), cv::Size(1050, 400));
   // metrics.csv carries the same numbers at the evaluated steps, and none at step 1.
   const auto metrics = csv_rows(run / "metrics.csv");
   ASSERT_EQ(metrics.size(), 5u);  // header, steps 1, 2, 4, 6
