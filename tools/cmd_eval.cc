@@ -30,7 +30,7 @@ void add_eval_depth_command(CLI::App& app) {
   cmd->add_flag("--skip-missing", o->skip_missing, "Evaluate the present images when some of the list are missing");
   cmd->add_option("--out", o->out_dir, "Write predictions.npy, per_image.csv, summary.md and summary.tex here");
   cmd->add_flag("--pictures", o->pictures,
-                "Also write OUT/pictures/NNNN_<image>.png: the image over our depth (median-scaled) over the ground "
+                "Also write OUT/pictures/LLLL_<image>.png (LLLL: its line in the test list): the image over our depth (median-scaled) over the ground "
                 "truth, inverse depth in one colour scale (bright: 3 m or nearer; black: far or no ground truth)");
   cmd->add_option("--name", o->name, "Row name in the table")->capture_default_str();
   cmd->callback([o, gt, clamp] {

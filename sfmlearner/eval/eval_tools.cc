@@ -136,7 +136,7 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
       const fs::path dir = fs::path(o.out_dir) / "pictures";
       fs::create_directories(dir);
       char name[32];
-      std::snprintf(name, sizeof(name), "%04zu_", i);
+      std::snprintf(name, sizeof(name), "%04d_", t.list_line);
       const cv::Mat image = read_color_image(t.image);
       cv::Mat gt_at_image = gt;
       if (gt.size() != image.size()) cv::resize(gt, gt_at_image, image.size(), 0, 0, cv::INTER_NEAREST);

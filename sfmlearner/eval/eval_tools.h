@@ -31,7 +31,8 @@ struct EvalDepthOptions {
   std::string out_dir;           // predictions.npy, per_image.csv, summary.md, summary.tex
   std::string name = "ours";
   bool skip_missing = false;
-  bool pictures = false;         // also out_dir/pictures/: image, median-scaled prediction, ground truth per test frame
+  bool pictures = false;         // also out_dir/pictures/LLLL_<image>.png (LLLL: its line in test_files): image,
+                                 // median-scaled prediction, ground truth
   DepthEvalOptions protocol;
 };
 

@@ -100,8 +100,21 @@ std::vector<std::string> list_images(const std::filesystem::path& dir) {
 void write_image(const std::filesystem::path& path, const cv::Mat& image) {
   const std::filesystem::path tmp =
       path.parent_path() / (path.stem().string() + ".tmp." + std::to_string(::getpid()) + path.extension().string());
-  if (!cv::imwrite(tmp.string(), image)) fail(path.string(), "cannot write the image");
-  std::filesystem::rename(tmp, path);
+  bool written = false;
+  try {
+    written = cv::imwrite(tmp.string(), image);
+  } catch (const cv::Exception& e) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    fail(path.string(), std::string("cannot write the image: ") + e.what());
+  }
+  std::error_code ec;
+  if (written) std::filesystem::rename(tmp, path, ec);
+  if (!written || ec) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    fail(path.string(), "cannot write the image" + (ec ? ": " + ec.message() : std::string()));
+  }
 }
 
 }  // namespace sfm

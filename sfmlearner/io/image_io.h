@@ -26,7 +26,7 @@ cv::Mat read_color_image(const std::string& path, cv::Size expected, const std::
 
 // Writes an image (any format cv::imwrite knows by the extension) under a
 // temporary name, then renames it, so a stopped run leaves no half-written
-// picture; an error names the file.
+// picture (nor a temporary one); an error names the file.
 void write_image(const std::filesystem::path& path, const cv::Mat& image);
 
 // Opens a video file with the backends that read files (FFmpeg, then

@@ -166,7 +166,7 @@ void curve_panel(cv::Mat& img, cv::Rect box, const std::vector<double>& steps, c
 }  // namespace
 
 void draw_learning_curve(const std::vector<LearningCurvePoint>& points, double depth_baseline, double pose_baseline,
-                         const std::string& path, const std::string& title) {
+                         const std::string& path, const std::string& title, int pose_frames) {
   std::vector<double> ds, dy, ps, py;
   for (const auto& p : points) {
     if (p.abs_rel >= 0) ds.push_back(static_cast<double>(p.step)), dy.push_back(p.abs_rel);
@@ -182,7 +182,10 @@ void draw_learning_curve(const std::vector<LearningCurvePoint>& points, double d
     curve_panel(img, cv::Rect(x, top, pw, ph), ds, dy, depth_baseline, "depth abs_rel (ours)", "mean depth");
     x += pw + left;
   }
-  if (!py.empty()) curve_panel(img, cv::Rect(x, top, pw, ph), ps, py, pose_baseline, "pose 5-frame ATE (ours)", "mean odometry");
+  if (!py.empty()) {
+    curve_panel(img, cv::Rect(x, top, pw, ph), ps, py, pose_baseline,
+                "pose " + std::to_string(pose_frames) + "-frame ATE (ours)", "mean odometry");
+  }
   write_image(path, img);
 }
 

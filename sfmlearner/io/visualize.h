@@ -36,9 +36,9 @@ struct LearningCurvePoint {
   double abs_rel = -1;  // < 0: not evaluated
   double ate = -1;
 };
-// Held-out depth abs_rel and pose ATE against steps, each baseline (> 0) a
-// dashed line, written as a PNG.
+// Held-out depth abs_rel and pose ATE (over snippets of pose_frames frames)
+// against steps, each baseline (> 0) a dashed line, written as a PNG.
 void draw_learning_curve(const std::vector<LearningCurvePoint>& points, double depth_baseline, double pose_baseline,
-                         const std::string& path, const std::string& title = "");
+                         const std::string& path, const std::string& title = "", int pose_frames = 5);
 
 }  // namespace sfm

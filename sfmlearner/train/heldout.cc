@@ -140,9 +140,21 @@ void HeldOutHook::run(Trainer& t) {
     j["mean_odometry"] = {{"ate_mean", baselines_.mean_odometry.mean}, {"ate_std", baselines_.mean_odometry.std}};
   }
   write_file_atomic((dir / "heldout_baselines.json").string(), j.dump(2) + "\n");
-  draw_learning_curve(read_learning_curve(csv), baselines_.has_depth ? m.abs_rel : 0,
-                      baselines_.has_pose ? baselines_.mean_odometry.mean : 0, (dir / "learning_curve.png").string(),
-                      "held-out learning curve, " + dir.filename().string() + ", step " + std::to_string(latest_.step));
+  // The picture is drawn from heldout.csv, so a failure to draw it costs
+  // nothing that is not on disk already: warn and train on (the step's
+  // checkpoint comes after this hook).
+  fs::path name = dir.lexically_normal();
+  if (name.filename().empty()) name = name.parent_path();
+  const fs::path picture = dir / "learning_curve.png";
+  try {
+    draw_learning_curve(read_learning_curve(csv), baselines_.has_depth ? m.abs_rel : 0,
+                        baselines_.has_pose ? baselines_.mean_odometry.mean : 0, picture.string(),
+                        "held-out learning curve, " + name.filename().string() + ", step " +
+                            std::to_string(latest_.step),
+                        static_cast<int>(t.config().data.seq_length));
+  } catch (const std::exception& e) {
+    spdlog::warn("{}: the learning curve was not drawn ({}); training goes on", picture.string(), e.what());
+  }
 }
 
 }  // namespace sfm

@@ -253,13 +253,22 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
   EXPECT_NE(baselines.find("\"mean_depth\""), std::string::npos) << baselines;
   EXPECT_NE(baselines.find("\"mean_odometry\""), std::string::npos) << baselines;
 
-  // A resumed run continues the curve without repeating a step.
+  // A resumed run continues the curve without repeating a step. Here the
+  // picture cannot be written (a folder holds its name): a warning, and the
+  // run goes on to its last checkpoint.
+  namespace fs = std::filesystem;
+  fs::remove(run / "learning_curve.png");
+  fs::create_directories(run / "learning_curve.png" / "in_the_way");
   const auto more = run_cli("train --config " + cfg + " --out " + run.string() + " --resume --set train.steps=8");
   ASSERT_EQ(more.exit_code, 0) << more.output;
+  EXPECT_NE(more.output.find("the learning curve was not drawn"), std::string::npos) << more.output;
+  EXPECT_TRUE(fs::exists(run / "ckpt_00000008.pt"));
   const auto after = csv_rows(run / "heldout.csv");
   ASSERT_EQ(after.size(), 6u);  // steps 0, 2, 4, 6, 8
   EXPECT_EQ(after[5][0], "8");
   EXPECT_EQ(after[4][0], "6");
+  for (const auto& e : fs::directory_iterator(run))
+    EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
 }
 
 TEST(TrainCli, BadConfigsGiveOneLineErrorsWithTheKeyPath) {

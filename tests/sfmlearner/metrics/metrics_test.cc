@@ -6,8 +6,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include <fstream>
+#include <sstream>
 
 #include "sfmlearner/core/error.h"
+#include "sfmlearner/core/text_io.h"
 #include "sfmlearner/eval/eval_tools.h"
 #include "sfmlearner/io/npy.h"
 #include "tests/test_util.h"
@@ -130,6 +132,13 @@ TEST(EvalDepth, RealDriveGroundTruthScaledPredictionsAndNoise) {
   EXPECT_GT(res.mean.abs_rel, 0.05);
 }
 
+// magma of 255 * min(1, 3 m / depth), eval-depth --pictures' colour for a depth.
+cv::Vec3b picture_colour(double depth) {
+  cv::Mat grey(1, 1, CV_8UC1, cv::Scalar(cv::saturate_cast<uint8_t>(255.0 * std::min(1.0, 3.0 / depth)))), colour;
+  cv::applyColorMap(grey, colour, cv::COLORMAP_MAGMA);
+  return colour.at<cv::Vec3b>(0, 0);
+}
+
 TEST(EvalDepth, PicturesShowTheImageOurDepthAndTheScanInOneColourScale) {
   SFM_REQUIRE_SHARED_DATA();
   TempDir dir;
@@ -143,62 +152,65 @@ TEST(EvalDepth, PicturesShowTheImageOurDepthAndTheScanInOneColourScale) {
   }
   const auto items = read_test_files(kitti.string(), list.string(), false, nullptr);
   ASSERT_EQ(items.size(), 3u);
-  // Predictions 3.7 x the scan (0 between its points): after median scaling
-  // our depth is the scan's, so both must take the same colours.
-  std::vector<float> scaled;
-  std::vector<cv::Mat> gts;
-  for (const auto& t : items) {
-    gts.push_back(ground_truth(t, kitti::GtDepth::VeloX));
-    const cv::Mat s = gts.back() * 3.7;
-    scaled.insert(scaled.end(), s.ptr<float>(), s.ptr<float>() + s.total());
-  }
-  write_npy((dir / "scaled.npy").string(), {3, 375, 1242}, scaled.data());
+  // A constant 1000 m everywhere: median scaling brings it to the scan's
+  // median, so our row must be one colour, that depth's, whatever the scan's.
+  std::vector<float> constant(3 * 375 * 1242, 1000.0f);
+  write_npy((dir / "constant.npy").string(), {3, 375, 1242}, constant.data());
   const std::string base = "eval-depth --kitti-dir " + kitti.string() + " --test-files " + list.string() +
-                           " --predictions " + (dir / "scaled.npy").string() + " --pictures";
+                           " --predictions " + (dir / "constant.npy").string() + " --pictures";
   const auto no_out = sfm::testing::run_cli(base);
   EXPECT_NE(no_out.exit_code, 0);
   EXPECT_NE(no_out.output.find("--pictures are written under --out"), std::string::npos) << no_out.output;
   const auto r = sfm::testing::run_cli(base + " --out " + (dir / "out").string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
+  std::istringstream csv(read_text_file((dir / "out/per_image.csv").string()));
+  std::string row;
+  std::getline(csv, row);  // header
 
   for (size_t i = 0; i < items.size(); ++i) {
+    ASSERT_TRUE(std::getline(csv, row));
+    const double scale = std::stod(row.substr(row.rfind(',', row.rfind(',') - 1) + 1));
     char name[64];
-    std::snprintf(name, sizeof(name), "%04zu_%s.png", i, fs::path(items[i].image).stem().string().c_str());
+    std::snprintf(name, sizeof(name), "%04zu_%s.png", i + 1, fs::path(items[i].image).stem().string().c_str());
     const cv::Mat panel = cv::imread((dir / "out/pictures" / name).string(), cv::IMREAD_COLOR);
     ASSERT_FALSE(panel.empty()) << name;
     ASSERT_EQ(panel.size(), cv::Size(1242, 3 * 375));
     const cv::Mat image = cv::imread(items[i].image, cv::IMREAD_COLOR);
     EXPECT_EQ(cv::norm(panel.rowRange(0, 375), image, cv::NORM_INF), 0.0) << "the top third is the test image";
     const cv::Mat ours = panel.rowRange(375, 750), scan = panel.rowRange(750, 1125);
-    // Every scan point in our depth's row: magma of 255 * min(1, 3 m / depth).
-    const cv::Mat& gt = gts[i];
-    cv::Mat grey(gt.size(), CV_8UC1, cv::Scalar(0)), magma;
-    for (int y = 0; y < gt.rows; ++y)
-      for (int x = 0; x < gt.cols; ++x)
-        if (gt.at<float>(y, x) > 0)
-          grey.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(255.0 * std::min(1.0, 3.0 / gt.at<float>(y, x)));
-    cv::applyColorMap(grey, magma, cv::COLORMAP_MAGMA);
-    int64_t points = 0, same = 0, lit = 0, dark_far = 0, far = 0;
+    const cv::Vec3b our_colour = picture_colour(1000.0 * scale);
+    EXPECT_LT(1000.0 * scale, 40.0);  // scaled: unscaled, 1000 m would be magma's darkest
+    EXPECT_LE(cv::norm(ours, cv::Mat(ours.size(), CV_8UC3, cv::Scalar(our_colour)), cv::NORM_INF), 3.0) << name;
+    // The scan row: each point a 3 x 3 dot in its depth's colour, the nearest
+    // depth where dots overlap, black where no point is within one pixel.
+    const cv::Mat gt = ground_truth(items[i], kitti::GtDepth::VeloX);
+    cv::Mat grey(gt.size(), CV_8UC1, cv::Scalar(0)), dot(gt.size(), CV_8UC1, cv::Scalar(0));
     for (int y = 0; y < gt.rows; ++y)
       for (int x = 0; x < gt.cols; ++x) {
-        if (gt.at<float>(y, x) > 0) {
-          ++points;
-          same += cv::norm(ours.at<cv::Vec3b>(y, x), magma.at<cv::Vec3b>(y, x), cv::NORM_INF) <= 2;
-          lit += scan.at<cv::Vec3b>(y, x) != cv::Vec3b(0, 0, 0);
-          continue;
-        }
-        // Two pixels from every scan point: no ground truth drawn there, and we predicted 0 there.
-        const cv::Rect box = cv::Rect(x - 2, y - 2, 5, 5) & cv::Rect(0, 0, gt.cols, gt.rows);
-        if (cv::countNonZero(gt(box) > 0) == 0) {
-          ++far;
-          dark_far += scan.at<cv::Vec3b>(y, x) == cv::Vec3b(0, 0, 0) && ours.at<cv::Vec3b>(y, x) == cv::Vec3b(0, 0, 0);
-        }
+        const float d = gt.at<float>(y, x);
+        if (d <= 0) continue;
+        const uint8_t g = cv::saturate_cast<uint8_t>(255.0 * std::min(1.0, 3.0 / d));  // nearer: brighter
+        for (int v = std::max(0, y - 1); v <= std::min(gt.rows - 1, y + 1); ++v)
+          for (int u = std::max(0, x - 1); u <= std::min(gt.cols - 1, x + 1); ++u) {
+            grey.at<uint8_t>(v, u) = std::max(grey.at<uint8_t>(v, u), g);
+            dot.at<uint8_t>(v, u) = 255;
+          }
       }
-    EXPECT_GT(points, 10000);
-    EXPECT_GT(same, points * 99 / 100) << name;
-    EXPECT_EQ(lit, points) << name;
-    EXPECT_GT(far, 100000);
-    EXPECT_EQ(dark_far, far) << name;
+    cv::Mat expected, diff, lit;
+    cv::applyColorMap(grey, expected, cv::COLORMAP_MAGMA);
+    cv::absdiff(scan, expected, diff);
+    std::vector<cv::Mat> d3, s3;
+    cv::split(diff, d3);
+    cv::split(scan, s3);
+    const cv::Mat worst = cv::max(d3[0], cv::Mat(cv::max(d3[1], d3[2])));
+    const cv::Mat wrong = (worst > 3) & dot;
+    lit = (s3[0] | s3[1] | s3[2]) > 0;
+    const int64_t dotted = cv::countNonZero(dot), right = dotted - cv::countNonZero(wrong);
+    const int64_t black = cv::countNonZero(dot == 0), dark = black - cv::countNonZero(lit & (dot == 0));
+    EXPECT_GT(dotted, 30000);
+    EXPECT_GT(right, dotted * 99 / 100) << name;
+    EXPECT_GT(black, 100000);
+    EXPECT_EQ(dark, black) << name;
   }
 }
 
