@@ -20,8 +20,8 @@ optim:
   batch_size: 4
   lr: 2.0e-4
 train:
-  steps: 3000
-  max_seconds: 3600
+  steps: 4000
+  max_seconds: 3300
   seed: 0
   device: auto
   out_dir: runs/drive0013
@@ -29,7 +29,7 @@ train:
   image_every: 250
   val_every: 0
   checkpoint_every: 250
-  keep_last: 20
+  keep_last: 4
 eval:
   every: 250
   kitti_dir: ../shared/data/kitti_raw
