@@ -107,10 +107,10 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   for (size_t i = 0; i < items.size(); ++i) {
     const auto& t = items[i];
     const cv::Mat gt = ground_truth(t, o.protocol.gt);
-    cv::Mat pred_small;
+    cv::Mat pred_small, image;  // the image is read once, for the network and the picture
     if (model) {
-      const cv::Mat img = read_color_image(t.image);
-      auto depth = (1.0 / model->disparity(img))[0][0].contiguous();
+      image = read_color_image(t.image);
+      auto depth = (1.0 / model->disparity(image))[0][0].contiguous();
       ph = depth.size(0), pw = depth.size(1);
       pred_small = cv::Mat(static_cast<int>(ph), static_cast<int>(pw), CV_32F, depth.data_ptr<float>()).clone();
       pred_store.insert(pred_store.end(), depth.data_ptr<float>(), depth.data_ptr<float>() + ph * pw);
@@ -137,7 +137,7 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
       fs::create_directories(dir);
       char name[32];
       std::snprintf(name, sizeof(name), "%04d_", t.list_line);
-      const cv::Mat image = read_color_image(t.image);
+      if (image.empty()) image = read_color_image(t.image);
       cv::Mat gt_at_image = gt;
       if (gt.size() != image.size()) cv::resize(gt, gt_at_image, image.size(), 0, 0, cv::INTER_NEAREST);
       write_image(dir / (name + fs::path(t.image).stem().string() + ".png"),
