@@ -19,6 +19,7 @@
 #include "sfmlearner/deploy/predictor.h"
 #include "sfmlearner/eval/eval_tools.h"
 #include "sfmlearner/eval/published.h"
+#include "sfmlearner/io/image_io.h"
 #include "sfmlearner/io/kitti.h"
 #include "sfmlearner/io/visualize.h"
 #include "sfmlearner/synth/synth.h"
@@ -120,16 +121,6 @@ void synthesise(const DemoOptions& o, const fs::path& world, const fs::path& odo
     synth::generate(q);
     write_file_atomic((odom / "synth_key.txt").string(), key);
   }
-}
-
-cv::Mat depth_colour(const cv::Mat& depth) {
-  cv::Mat disp(depth.size(), CV_32F, cv::Scalar(0));
-  for (int y = 0; y < depth.rows; ++y)
-    for (int x = 0; x < depth.cols; ++x) {
-      const float d = depth.at<float>(y, x);
-      disp.at<float>(y, x) = d > 0 ? 1.0f / d : 0.0f;
-    }
-  return colorize_disparity(torch::from_blob(disp.data, {disp.rows, disp.cols}, torch::kFloat));
 }
 
 }  // namespace
@@ -328,11 +319,24 @@ DemoResult run_demo(const DemoOptions& o) {
                               cv::IMREAD_UNCHANGED);
     cv::Mat gt;
     gt16.convertTo(gt, CV_32F, 1 / 256.0);
-    cv::Mat panel;
-    cv::vconcat(std::vector<cv::Mat>{img, depth_colour(pred), depth_colour(gt)}, panel);
+    // Median-scaled to the ground truth, as eval-depth scores it, so both
+    // maps share one colour scale (inverse depth, 3 m and nearer brightest).
+    std::vector<float> p_valid, g_valid;
+    for (int y = 0; y < gt.rows; ++y)
+      for (int x = 0; x < gt.cols; ++x)
+        if (const float g = gt.at<float>(y, x); g > 0 && g <= 80) {
+          g_valid.push_back(g);
+          p_valid.push_back(pred.at<float>(y, x));
+        }
+    if (g_valid.empty()) continue;
+    const auto median = [](std::vector<float>& v) {
+      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+      return static_cast<double>(v[v.size() / 2]);
+    };
+    const double scale = median(g_valid) / std::max(median(p_valid), 1e-6);
     char name[64];
     std::snprintf(name, sizeof(name), "depth_%03d.png", f);
-    cv::imwrite((pictures / name).string(), panel);
+    write_image(pictures / name, depth_comparison(img, pred * scale, gt));
   }
 
   if (!curve.empty()) {
@@ -396,14 +400,17 @@ DemoResult run_demo(const DemoOptions& o) {
     std::snprintf(b, sizeof(b), ", mean odometry ATE %.4f (KITTI 09 %.3f)\n", pose.mean_odometry.mean, mean_ate);
     table += b;
   }
-  // Is the world as learnable as a street? The same recipe's ratio at 500
-  // steps next to what it reached on the real KITTI drive 0013 (frames 0..97
-  // trained, its Eigen test frames 100..140 scored; docs/EXPERIMENTS.md).
+  // Is the world as learnable as a street? The same recipe's ratio at 1000
+  // steps on this held-out drive (a street not seen in training), next to
+  // what it reaches on one drive's own street, synthetic and real
+  // (scripts/same_street.sh: frames 0..99 trained, 100..140 scored;
+  // docs/EXPERIMENTS.md section 10).
   for (const auto& c : curve) {
-    if (c.step != 500 || c.abs_rel < 0) continue;
+    if (c.step != 1000 || c.abs_rel < 0) continue;
     std::snprintf(b, sizeof(b),
-                  "At 500 steps: depth abs_rel %.2f x this world's mean-depth baseline (the same recipe on the real "
-                  "drive 0013: 0.56 x after 500 steps)\n",
+                  "At 1000 steps: depth abs_rel %.2f x this world's mean-depth baseline on its held-out drive (the "
+                  "same recipe at 1000 steps on one drive's own street: 0.68 x on a synthetic drive, 0.77 x on the "
+                  "real KITTI drive 0013)\n",
                   c.abs_rel / std::max(depth.baseline.abs_rel, 1e-9));
     table += b;
   }

@@ -1,8 +1,12 @@
 // A shortened `sfmlearner demo` end to end through the command line.
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <fstream>
+#include <vector>
 
 #include "sfmlearner/core/text_io.h"
 #include "tests/test_util.h"
@@ -44,6 +48,43 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
                         "results.md", "eval_depth/per_image.csv", "eval_pose/per_snippet.csv", "run/config.yaml",
                         "run/heldout.csv", "run_pose/heldout.csv", "models/depth.pt", "models/pose.pt"}) {
     EXPECT_TRUE(fs::exists(dir / "demo" / f)) << f;
+  }
+  {
+    // A test frame over our depth over the world's, one colour scale: the
+    // prediction is median-scaled to the ground truth (as eval-depth scores
+    // it), so the two maps' median inverse depths agree, where an unscaled
+    // map (depth ~0.4 units) would be all bright.
+    const cv::Mat panel = cv::imread((dir / "demo/pictures/depth_006.png").string(), cv::IMREAD_COLOR);
+    ASSERT_EQ(panel.cols, 416);
+    ASSERT_EQ(panel.rows, 3 * 128);
+    const cv::Mat image = cv::imread((dir / "demo/world_kitti_raw/2011_09_26/2011_09_26_drive_0090_sync/image_02/data/"
+                                            "0000000006.png").string(), cv::IMREAD_COLOR);
+    EXPECT_EQ(cv::norm(panel.rowRange(0, 128), image, cv::NORM_INF), 0.0);
+    cv::Mat ramp(256, 1, CV_8UC1), magma;
+    for (int i = 0; i < 256; ++i) ramp.at<uint8_t>(i) = static_cast<uint8_t>(i);
+    cv::applyColorMap(ramp, magma, cv::COLORMAP_MAGMA);
+    const auto level = [&](const cv::Vec3b& c) {  // the grey level magma paints as c
+      int best = 0;
+      double best_d = 1e9;
+      for (int i = 0; i < 256; ++i) {
+        const double d = cv::norm(cv::Vec3d(c) - cv::Vec3d(magma.at<cv::Vec3b>(i)));
+        if (d < best_d) best = i, best_d = d;
+      }
+      return best;
+    };
+    std::vector<int> ours, truth;
+    for (int y = 0; y < 128; ++y)
+      for (int x = 0; x < 416; x += 4) {
+        const cv::Vec3b g = panel.at<cv::Vec3b>(256 + y, x);
+        if (g == cv::Vec3b(0, 0, 0)) continue;  // no ground truth
+        truth.push_back(level(g));
+        ours.push_back(level(panel.at<cv::Vec3b>(128 + y, x)));
+      }
+    ASSERT_GT(truth.size(), 1000u);
+    std::sort(ours.begin(), ours.end());
+    std::sort(truth.begin(), truth.end());
+    EXPECT_NEAR(ours[ours.size() / 2], truth[truth.size() / 2], 6);
+    EXPECT_LT(ours[ours.size() / 2], 250);
   }
   // The learning curve starts at the untrained networks and ends at the last
   // step, where it is the final evaluation's number (the same code).
