@@ -17,6 +17,7 @@ out=${1:?usage: same_street.sh OUT STEPS synth|real [--set key=value ...]}
 steps=${2:?steps}
 world=${3:?synth or real}
 shift 3
+case "$world" in synth|real) ;; *) echo "same_street.sh: the world is synth or real, not '$world'" >&2; exit 1 ;; esac
 if [ -e "$out" ]; then echo "same_street.sh: $out exists; give a new folder (one run per folder)" >&2; exit 1; fi
 mkdir -p "$out"
 case "$world" in
