@@ -22,6 +22,7 @@
 #include "sfmlearner/io/image_io.h"
 #include "sfmlearner/io/kitti.h"
 #include "sfmlearner/io/visualize.h"
+#include "sfmlearner/metrics/metrics.h"
 #include "sfmlearner/synth/synth.h"
 #include "sfmlearner/train/heldout.h"
 #include "sfmlearner/train/trainer.h"
@@ -319,24 +320,16 @@ DemoResult run_demo(const DemoOptions& o) {
                               cv::IMREAD_UNCHANGED);
     cv::Mat gt;
     gt16.convertTo(gt, CV_32F, 1 / 256.0);
-    // Median-scaled to the ground truth, as eval-depth scores it, so both
-    // maps share one colour scale (inverse depth, 3 m and nearer brightest).
-    std::vector<float> p_valid, g_valid;
-    for (int y = 0; y < gt.rows; ++y)
-      for (int x = 0; x < gt.cols; ++x)
-        if (const float g = gt.at<float>(y, x); g > 0 && g <= 80) {
-          g_valid.push_back(g);
-          p_valid.push_back(pred.at<float>(y, x));
-        }
-    if (g_valid.empty()) continue;
-    const auto median = [](std::vector<float>& v) {
-      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-      return static_cast<double>(v[v.size() / 2]);
-    };
-    const double scale = median(g_valid) / std::max(median(p_valid), 1e-6);
+    // Median-scaled to the ground truth as eval-depth scores it (here over the
+    // whole frame), so both maps share one colour scale (inverse depth, 3 m
+    // and nearer brightest).
+    eval::DepthEvalOptions whole_frame;
+    whole_frame.eigen_crop = false;
+    eval::DepthMetrics m;
+    if (!eval::depth_metrics(gt, pred, whole_frame, m)) continue;
     char name[64];
     std::snprintf(name, sizeof(name), "depth_%03d.png", f);
-    write_image(pictures / name, depth_comparison(img, pred * scale, gt));
+    write_image(pictures / name, depth_comparison(img, pred * m.scale, gt));
   }
 
   if (!curve.empty()) {
