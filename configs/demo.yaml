@@ -14,14 +14,18 @@ model:
 loss:
   ssim_weight: 0.85
   automask: true
+  min_reprojection: true
   smoothness: edge_aware
   smooth_weight: 0.001
   validity_mask: true
 optim:
   batch_size: 4
   lr: 5.0e-4
+  schedule: step
+  step_size: 4000
+  gamma: 0.1
 train:
-  steps: 3500
+  steps: 5000
   seed: 0
   device: auto
   log_every: 50

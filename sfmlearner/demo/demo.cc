@@ -397,12 +397,12 @@ DemoResult run_demo(const DemoOptions& o) {
   // steps on this held-out drive (a street not seen in training), next to
   // what it reaches on one drive's own street, synthetic and real
   // (scripts/same_street.sh: frames 0..99 trained, 100..140 scored;
-  // docs/EXPERIMENTS.md section 10).
+  // docs/EXPERIMENTS.md sections 10 and 11, measured for configs/demo.yaml).
   for (const auto& c : curve) {
     if (c.step != 1000 || c.abs_rel < 0) continue;
     std::snprintf(b, sizeof(b),
                   "At 1000 steps: depth abs_rel %.2f x this world's mean-depth baseline on its held-out drive (the "
-                  "same recipe at 1000 steps on one drive's own street: 0.68 x on a synthetic drive, 0.77 x on the "
+                  "same recipe at 1000 steps on one drive's own street: 0.65 x on a synthetic drive, 0.54 x on the "
                   "real KITTI drive 0013)\n",
                   c.abs_rel / std::max(depth.baseline.abs_rel, 1e-9));
     table += b;
