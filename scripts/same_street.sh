@@ -28,7 +28,6 @@ case "$world" in
   real)
     root=../shared/data/kitti_raw; drive=2011_09_26_drive_0013_sync; static=()
     [ -d "$root/2011_09_26/$drive" ] || { echo "same_street.sh: $root/2011_09_26/$drive not found" >&2; exit 1; } ;;
-  *) echo "same_street.sh: the world is synth or real, not '$world'" >&2; exit 1 ;;
 esac
 height=$(awk '/^data:/{d=1} d && /height:/{print $2; exit}' configs/demo.yaml)
 width=$(awk '/^data:/{d=1} d && /width:/{print $2; exit}' configs/demo.yaml)
