@@ -32,6 +32,12 @@ struct LossOptions {
   // sees, not over all pixels, so a motion that sends pixels out of view
   // (where they would cost 0) is not rewarded for it.
   bool valid_pixel_mean = false;
+  // With validity_mask and the sum over sources: a pixel counts in every
+  // source only where every source sees it. A forward drive's future sources
+  // lose the near periphery of the view and its past ones do not, so each
+  // would fit its motion to other pixels (and so to other depth errors); with
+  // one mask for all, every source fits the same pixels.
+  bool shared_validity = false;
   // > 0: each image's disparity is scaled to this mean before warping (Wang
   // et al., CVPR 2018), so the depth's scale cannot drift with the pose's.
   double disp_norm = 0;

@@ -70,6 +70,7 @@ void visit(Config& c, Visitor& v) {
     v.field("full_res_warp", c.loss.full_res_warp);
     v.field("validity_mask", c.loss.validity_mask);
     v.field("valid_pixel_mean", c.loss.valid_pixel_mean);
+    v.field("shared_validity", c.loss.shared_validity);
     v.field("disp_norm", c.loss.disp_norm);
     v.choice("padding", c.loss.padding, kPaddingNames);
   });
@@ -311,6 +312,8 @@ void Config::validate(const std::string& o) const {
   require(loss.automask_from_step >= 0, o, "loss.automask_from_step", loss.automask_from_step, "expected >= 0");
   require(loss.automask_from_step == 0 || loss.automask, o, "loss.automask_from_step", loss.automask_from_step,
           "expected loss.automask: true (it says when automasking starts)");
+  require(!loss.shared_validity || loss.validity_mask, o, "loss.shared_validity", loss.shared_validity,
+          "expected loss.validity_mask: true (it shares the sources' validity masks)");
   require(optim.batch_size >= 1, o, "optim.batch_size", optim.batch_size, "expected >= 1");
   require(optim.lr > 0 && optim.lr < 1, o, "optim.lr", optim.lr, "expected a learning rate in (0, 1)");
   require(optim.beta1 >= 0 && optim.beta1 < 1, o, "optim.beta1", optim.beta1, "expected [0, 1)");

@@ -268,6 +268,32 @@ TEST(SfmLoss, ValidPixelMeanAveragesEachSourceOverThePixelsItSees) {
   EXPECT_NEAR(true_motion, 0.0, 1e-9);
 }
 
+TEST(SfmLoss, SharedValidityCountsOnlyPixelsEverySourceSees) {
+  // Source 0 moves 16 px sideways (a quarter of the target leaves it), source 1
+  // moves 4 px the other way (a sixteenth leaves it, on the other side). With
+  // one shared mask each source's error counts only where both see the pixel.
+  auto s = plane_scene(1);
+  auto pose = s.pose.clone();
+  pose.select(1, 0).select(1, 0).fill_(4.0);
+  pose.select(1, 1).select(1, 0).fill_(-1.0);
+  LossOptions o;
+  o.num_scales = 1;
+  o.smooth_weight = 0;
+  o.validity_mask = true;
+  const auto own = sfm_loss(s.target, s.sources, s.K, s.disp, pose, {}, o);
+  const auto valid = own.valid.select(2, 0);  // [B,N,h,w], each source's own
+  const auto both = std::get<0>(valid.min(1, true));
+  const double v0 = valid.select(1, 0).mean().item<double>(), v1 = valid.select(1, 1).mean().item<double>();
+  const double shared = both.mean().item<double>();
+  ASSERT_LT(shared, std::min(v0, v1) - 0.03);  // the two lose different columns
+  const auto err = (own.warped - s.target.unsqueeze(1)).abs().mean(2);  // L1 per source
+  EXPECT_NEAR(own.photometric.item<double>(), (err * valid).mean({0, 2, 3}).sum().item<double>(), 1e-9);
+  o.shared_validity = true;
+  const auto one = sfm_loss(s.target, s.sources, s.K, s.disp, pose, {}, o);
+  EXPECT_NEAR(one.photometric.item<double>(), (err * both).mean({0, 2, 3}).sum().item<double>(), 1e-9);
+  EXPECT_LT(one.photometric.item<double>(), own.photometric.item<double>() - 1e-4);
+}
+
 TEST(SfmLoss, AutomaskIgnoresPixelsTheUnwarpedSourceExplains) {
   // Static camera, static scene: sources equal the target. A wrong pose makes
   // the warp worse than the identity everywhere, so automasking removes it all.

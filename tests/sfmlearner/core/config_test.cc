@@ -107,6 +107,13 @@ TEST(Config, AutomaskFromStepNeedsAutomasking) {
   EXPECT_NE(error_of("train: {freeze_pose_from_step: -5}\n").find("train.freeze_pose_from_step"), std::string::npos);
 }
 
+TEST(Config, SharedValidityNeedsTheValidityMask) {
+  EXPECT_TRUE(parse_config("loss: {validity_mask: true, shared_validity: true}\n", "t.yaml").loss.shared_validity);
+  const auto e = error_of("loss: {shared_validity: true}\n");
+  EXPECT_NE(e.find("loss.shared_validity"), std::string::npos) << e;
+  EXPECT_NE(e.find("expected loss.validity_mask: true"), std::string::npos) << e;
+}
+
 TEST(Config, DisparityStartAndNormalisationAreChecked) {
   const auto c = parse_config("model: {disp_init: 1.0}\nloss: {disp_norm: 1.0}\n", "t.yaml");
   EXPECT_DOUBLE_EQ(c.dispnet_options().initial_disparity, 1.0);
