@@ -32,11 +32,12 @@ struct LossOptions {
   // sees, not over all pixels, so a motion that sends pixels out of view
   // (where they would cost 0) is not rewarded for it.
   bool valid_pixel_mean = false;
-  // With validity_mask and the sum over sources: a pixel counts in every
-  // source only where every source sees it. A forward drive's future sources
-  // lose the near periphery of the view and its past ones do not, so each
-  // would fit its motion to other pixels (and so to other depth errors); with
-  // one mask for all, every source fits the same pixels.
+  // With validity_mask and the sum over sources (the config refuses it with
+  // min_reprojection): a pixel counts in every source only where every source
+  // sees it. A forward drive's future sources lose the near periphery of the
+  // view and its past ones do not, so each would fit its motion to other
+  // pixels (and so to other depth errors); with one mask for all, every
+  // source fits the same pixels.
   bool shared_validity = false;
   // > 0: each image's disparity is scaled to this mean before warping (Wang
   // et al., CVPR 2018), so the depth's scale cannot drift with the pose's.
@@ -51,7 +52,7 @@ struct LossTerms {
   torch::Tensor explainability;  // lambda_e * cross-entropy (label 1); 0 without masks
   torch::Tensor smoothness;      // weighted, summed over scales
   torch::Tensor warped;          // [B,N,3,H,W] the sources warped at scale 0 (detached)
-  torch::Tensor valid;           // [B,N,1,H,W] their validity masks (detached)
+  torch::Tensor valid;           // [B,N,1,H,W] their own validity masks (detached; not shared_validity's)
 
   // The scalar terms with their names, in the order every log lists them.
   static constexpr std::array<const char*, 4> kNames = {"total", "photometric", "explainability", "smoothness"};

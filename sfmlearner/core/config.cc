@@ -314,6 +314,10 @@ void Config::validate(const std::string& o) const {
           "expected loss.automask: true (it says when automasking starts)");
   require(!loss.shared_validity || loss.validity_mask, o, "loss.shared_validity", loss.shared_validity,
           "expected loss.validity_mask: true (it shares the sources' validity masks)");
+  // With the minimum over sources a pixel some source sees is that source's
+  // to explain; a shared mask would drop it from every source instead.
+  require(!loss.shared_validity || !loss.min_reprojection, o, "loss.shared_validity", loss.shared_validity,
+          "expected loss.min_reprojection: false (it is for the sum over sources)");
   require(optim.batch_size >= 1, o, "optim.batch_size", optim.batch_size, "expected >= 1");
   require(optim.lr > 0 && optim.lr < 1, o, "optim.lr", optim.lr, "expected a learning rate in (0, 1)");
   require(optim.beta1 >= 0 && optim.beta1 < 1, o, "optim.beta1", optim.beta1, "expected [0, 1)");

@@ -112,6 +112,8 @@ TEST(Config, SharedValidityNeedsTheValidityMask) {
   const auto e = error_of("loss: {shared_validity: true}\n");
   EXPECT_NE(e.find("loss.shared_validity"), std::string::npos) << e;
   EXPECT_NE(e.find("expected loss.validity_mask: true"), std::string::npos) << e;
+  const auto m = error_of("loss: {validity_mask: true, min_reprojection: true, shared_validity: true}\n");
+  EXPECT_NE(m.find("expected loss.min_reprojection: false"), std::string::npos) << m;
 }
 
 TEST(Config, DisparityStartAndNormalisationAreChecked) {
