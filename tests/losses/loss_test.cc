@@ -238,18 +238,31 @@ TEST(SfmLoss, MinimumReprojectionTakesTheSourcesThatSeeThePixel) {
   EXPECT_NEAR(sfm_loss(s.target, neither, s.K, s.disp, pose_both, {}, o).photometric.item<double>(), 0.0, 1e-9);
 }
 
+// plane_scene's motion with the two sources' x translations set to t0 and t1
+// (f t / Z = 4 t pixels).
+torch::Tensor sideways(const Scene& s, double t0, double t1) {
+  auto pose = s.pose.clone();
+  pose.select(1, 0).select(1, 0).fill_(t0);
+  pose.select(1, 1).select(1, 0).fill_(t1);
+  return pose;
+}
+
+// One scale of plain L1 with the validity mask, no smoothness.
+LossOptions validity_masked_l1() {
+  LossOptions o;
+  o.num_scales = 1;
+  o.smooth_weight = 0;
+  o.validity_mask = true;
+  return o;
+}
+
 TEST(SfmLoss, ValidPixelMeanAveragesEachSourceOverThePixelsItSees) {
   // A sideways motion that sends a quarter of the target out of the sources:
   // averaged over all pixels the out-of-view quarter costs 0 and lowers the
   // loss; averaged over the pixels each source sees it does not.
   auto s = plane_scene(1);
-  auto pose = s.pose.clone();
-  pose.select(1, 0).select(1, 0).fill_(4.0);   // 16 px of 64
-  pose.select(1, 1).select(1, 0).fill_(-4.0);
-  LossOptions o;
-  o.num_scales = 1;
-  o.smooth_weight = 0;
-  o.validity_mask = true;
+  const auto pose = sideways(s, 4.0, -4.0);  // 16 px of 64 each way
+  LossOptions o = validity_masked_l1();
   const auto all = sfm_loss(s.target, s.sources, s.K, s.disp, pose, {}, o);
   const auto valid = all.valid.select(2, 0);                                   // [B,N,h,w]
   const auto err = (all.warped - s.target.unsqueeze(1)).abs().mean(2) * valid;  // L1, 0 outside
@@ -273,13 +286,8 @@ TEST(SfmLoss, SharedValidityCountsOnlyPixelsEverySourceSees) {
   // moves 4 px the other way (a sixteenth leaves it, on the other side). With
   // one shared mask each source's error counts only where both see the pixel.
   auto s = plane_scene(1);
-  auto pose = s.pose.clone();
-  pose.select(1, 0).select(1, 0).fill_(4.0);
-  pose.select(1, 1).select(1, 0).fill_(-1.0);
-  LossOptions o;
-  o.num_scales = 1;
-  o.smooth_weight = 0;
-  o.validity_mask = true;
+  const auto pose = sideways(s, 4.0, -1.0);
+  LossOptions o = validity_masked_l1();
   const auto own = sfm_loss(s.target, s.sources, s.K, s.disp, pose, {}, o);
   const auto valid = own.valid.select(2, 0);  // [B,N,h,w], each source's own
   const auto both = std::get<0>(valid.min(1, true));
