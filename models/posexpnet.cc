@@ -27,7 +27,7 @@ PoseExpNetImpl::PoseExpNetImpl(PoseExpNetOptions opts) : options(opts) {
   auto ch = [&](int64_t c) { return scaled_channels(c, options.width); };
   const int64_t n = options.num_sources;
 
-  int64_t in = 3 * (n + 1);
+  int64_t in = 3 * (n + 1) + (options.input == PoseInput::Differences ? 3 * n : 0);
   for (size_t i = 0; i < kEncChannels.size(); ++i) {
     const int64_t c = ch(kEncChannels[i]);
     encoder.push_back(register_module("conv" + std::to_string(i + 1),
@@ -60,7 +60,9 @@ PoseExpOutput PoseExpNetImpl::forward(const torch::Tensor& target, const torch::
                   sources.size(2) == target.size(2) && sources.size(3) == target.size(3),
               "PoseExpNet: sources must be [B,", 3 * n, ",H,W] matching target ", target.sizes(),
               ", got ", sources.sizes());
-  auto x = torch::cat({target, sources}, 1);
+  auto x = options.input == PoseInput::Differences
+               ? torch::cat({target, sources, sources - target.repeat({1, n, 1, 1})}, 1)
+               : torch::cat({target, sources}, 1);
   std::vector<torch::Tensor> feats{x};  // input, conv1 .. conv7
   for (auto& layer : encoder) {
     x = layer->forward(x);

@@ -13,12 +13,18 @@ namespace sfm::models {
 // PoseExpNet's pose output is kPoseScale times its last layer's mean.
 inline constexpr double kPoseScale = 0.01;
 
+// What PoseExpNet sees: the snippet's frames (the paper's), or the frames and
+// each source's difference from the target (source i - target, 3N more
+// channels), which carries the motion between them directly.
+enum class PoseInput { Frames, Differences };
+
 struct PoseExpNetOptions {
   int64_t num_sources = 2;     // N: 2 for 3-frame snippets, 4 for 5-frame
   bool explainability = true;  // build the mask decoder
   double width = 1.0;          // channel multiplier; 1.0 is the paper's network
   bool batch_norm = false;
   Align align = Align::Resize;  // mask decoder alignment for sizes not divisible by 32
+  PoseInput input = PoseInput::Frames;
 };
 
 struct PoseExpOutput {

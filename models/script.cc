@@ -161,7 +161,9 @@ torch::jit::Module script_posexpnet(PoseExpNet& net) {
   e.raw(align_method(o.align));
   // encode: the input and conv1 .. conv7 features.
   e.raw("def encode(self, target, sources):\n");
-  e.line("x = torch.cat([target, sources], 1)");
+  e.line(o.input == PoseInput::Differences
+             ? "x = torch.cat([target, sources, sources - target.repeat([1, " + n + ", 1, 1])], 1)"
+             : std::string("x = torch.cat([target, sources], 1)"));
   e.line("f0 = x");
   for (int i = 1; i <= 7; ++i) {
     e.layer("conv" + std::to_string(i), child(*net, "conv" + std::to_string(i)), "x", "x");

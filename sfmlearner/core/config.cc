@@ -52,6 +52,7 @@ void visit(Config& c, Visitor& v) {
     v.renamed("pose_width", "pose_width_mult", c.model.pose_width_mult);
     v.field("batch_norm", c.model.batch_norm);
     v.field("pose_batch_norm", c.model.pose_batch_norm);
+    v.choice("pose_input", c.model.pose_input, kPoseInputNames);
     v.field("disp_init", c.model.disp_init);
     v.choice("align", c.model.align, kAlignNames);
     v.field("explainability", c.model.explainability);
@@ -374,6 +375,7 @@ models::PoseExpNetOptions Config::posexpnet_options() const {
   o.width = model.pose_width_mult > 0 ? model.pose_width_mult : model.width_mult;
   o.batch_norm = model.batch_norm || model.pose_batch_norm;
   o.align = model.align;
+  o.input = model.pose_input;
   return o;
 }
 

@@ -39,6 +39,7 @@ struct ModelConfig {
   double disp_init = 0;            // DispNet's initial disparity (0: the reference's zero bias, 5.01)
   bool batch_norm = false;         // both networks; the reference code uses none
   bool pose_batch_norm = false;    // PoseExpNet alone with batch norm (DispNet as model.batch_norm says)
+  models::PoseInput pose_input = models::PoseInput::Frames;  // frames (the paper) | differences (frames and source - target)
   models::Align align = models::Align::Resize;  // resize (reference) | crop (PyTorch port)
   bool explainability = true;      // predict explainability masks (lambda_e > 0 to use them)
   geometry::RotationMode rotation = geometry::RotationMode::Euler;  // euler | quaternion

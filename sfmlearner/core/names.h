@@ -15,6 +15,8 @@ namespace sfm {
 inline constexpr NameTable<models::Align, 2> kAlignNames{{{models::Align::Resize, "resize"}, {models::Align::Crop, "crop"}}};
 inline constexpr NameTable<geometry::RotationMode, 2> kRotationNames{
     {{geometry::RotationMode::Euler, "euler"}, {geometry::RotationMode::Quaternion, "quaternion"}}};
+inline constexpr NameTable<models::PoseInput, 2> kPoseInputNames{
+    {{models::PoseInput::Frames, "frames"}, {models::PoseInput::Differences, "differences"}}};
 inline constexpr NameTable<losses::Smoothness, 2> kSmoothnessNames{
     {{losses::Smoothness::SecondOrder, "second_order"}, {losses::Smoothness::EdgeAwareFirstOrder, "edge_aware"}}};
 inline constexpr NameTable<geometry::Padding, 2> kPaddingNames{

@@ -229,5 +229,44 @@ TEST(Script, PoseExpNetMatchesEagerPoseAndMask) {
   EXPECT_FALSE(scripted.find_method("explainability").has_value());
 }
 
+// With pose_input Differences, conv1 also sees source i - target: the same
+// network as a frames-only one whose conv1 folds those weights in (target:
+// W_t - sum_i D_i, source i: W_i + D_i), and it has 3N more input channels.
+TEST(PoseExpNet, DifferenceInputIsSourceMinusTarget) {
+  torch::NoGradGuard no_grad;
+  PoseExpNetOptions o;
+  o.num_sources = 4;
+  o.width = 0.25;
+  o.explainability = false;
+  o.input = PoseInput::Differences;
+  PoseExpNet diff(o);
+  o.input = PoseInput::Frames;
+  PoseExpNet frames(o);
+  auto* c1 = diff->encoder[0]->ptr(0)->as<torch::nn::Conv2d>();
+  auto* f1 = frames->encoder[0]->ptr(0)->as<torch::nn::Conv2d>();
+  ASSERT_EQ(c1->weight.size(1), 27);
+  ASSERT_EQ(f1->weight.size(1), 15);
+  c1->weight.normal_(0, 0.1);
+  const auto w = c1->weight;
+  auto folded = w.slice(1, 0, 15).clone();
+  for (int64_t i = 0; i < 4; ++i) {
+    const auto d = w.slice(1, 15 + 3 * i, 18 + 3 * i);
+    folded.slice(1, 0, 3) -= d;
+    folded.slice(1, 3 + 3 * i, 6 + 3 * i) += d;
+  }
+  f1->weight.copy_(folded);
+  auto fp = frames->named_parameters(), dp = diff->named_parameters();
+  for (const auto& kv : dp) {
+    if (kv.key() != "conv1.0.weight") fp[kv.key()].copy_(kv.value());
+  }
+  const auto tgt = torch::rand({2, 3, 64, 208}) * 2 - 1, src = torch::rand({2, 12, 64, 208}) * 2 - 1;
+  const auto a = diff->forward(tgt, src).pose, b = frames->forward(tgt, src).pose;
+  EXPECT_GT(a.abs().max().item<double>(), 1e-4);
+  EXPECT_LT((a - b).abs().max().item<double>(), 1e-5 * a.abs().max().item<double>() + 1e-7);
+  // The exported module computes the same differences.
+  const auto scripted = round_trip(script_posexpnet(diff)).forward({tgt, src}).toTensor();
+  EXPECT_LT((scripted - a).abs().max().item<double>(), 1e-6);
+}
+
 }  // namespace
 }  // namespace sfm::models

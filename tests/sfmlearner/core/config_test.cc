@@ -195,6 +195,11 @@ TEST(Config, EnumeratedOptionsUseTheirNameTables) {
             std::string::npos);
   EXPECT_NE(error_of("model: {rotation: axis_angle}\n").find("expected euler or quaternion, got axis_angle"),
             std::string::npos);
+  EXPECT_EQ(parse_config("model: {pose_input: differences}\n", "t.yaml").posexpnet_options().input,
+            models::PoseInput::Differences);
+  EXPECT_EQ(c.posexpnet_options().input, models::PoseInput::Frames);  // the paper's by default
+  EXPECT_NE(error_of("model: {pose_input: flow}\n").find("key 'model.pose_input': expected frames or differences, got flow"),
+            std::string::npos);
   const auto d = parse_config("optim: {schedule: cosine}\ndata: {on_bad_sample: skip}\n"
                               "train: {dist_backend: gloo, oracle: depth}\n", "t.yaml");
   EXPECT_EQ(d.optim.schedule, Schedule::Cosine);
