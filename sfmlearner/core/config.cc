@@ -343,7 +343,9 @@ void Config::validate(const std::string& o) const {
   require(train.dist_timeout_s > 0, o, "train.dist_timeout_s", train.dist_timeout_s, "expected > 0");
   require(train.freeze_pose_from_step >= 0, o, "train.freeze_pose_from_step", train.freeze_pose_from_step,
           "expected >= 0 (0: never)");
-  require(train.oracle != Oracle::Pose || model.rotation == geometry::RotationMode::Euler, o, "train.oracle", "pose",
+  require((train.oracle != Oracle::Pose && train.oracle != Oracle::Both) ||
+              model.rotation == geometry::RotationMode::Euler,
+          o, "train.oracle", train.oracle == Oracle::Both ? "both" : "pose",
           "expected model.rotation: euler (the true motion is given as Euler angles)");
   require(train.oracle_scale > 0, o, "train.oracle_scale", train.oracle_scale, "expected > 0");
   require(eval.every >= 0, o, "eval.every", eval.every, "expected >= 0");

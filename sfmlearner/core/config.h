@@ -68,6 +68,7 @@ enum class Oracle {
   None,
   Pose,   // the true motion (snippets' _pose.txt) replaces PoseExpNet's, which is not run
   Depth,  // the true depth (snippets' _depth.png) replaces DispNet's, which is not run
+  Both,   // both: the loss at the truth (nothing learns; the validation loss is the objective's value there)
 };
 
 struct TrainConfig {
@@ -80,7 +81,7 @@ struct TrainConfig {
   InitNetworks init_networks = InitNetworks::Both;  // both | depth (DispNet alone: any snippet length's checkpoint)
   bool freeze_depth = false;       // DispNet does not learn (its disparity is a constant of each step)
   int64_t freeze_pose_from_step = 0;  // PoseExpNet stops learning at this step (0: never)
-  Oracle oracle = Oracle::None;    // none | pose | depth
+  Oracle oracle = Oracle::None;    // none | pose | depth | both
   double oracle_scale = 0.05;      // network units per metre of the true translation or depth (depths of 2-200 m at
                                    // disparities 10-0.1, DispNet's 10 sigmoid + 0.01 away from its saturation)
   int64_t log_every = 50;          // loss terms to CSV/JSONL/TensorBoard

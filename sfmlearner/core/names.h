@@ -28,7 +28,7 @@ inline constexpr NameTable<DistBackend, 3> kDistBackendNames{
     {{DistBackend::Auto, "auto"}, {DistBackend::Gloo, "gloo"}, {DistBackend::Nccl, "nccl"}}};
 inline constexpr NameTable<InitNetworks, 2> kInitNetworksNames{
     {{InitNetworks::Both, "both"}, {InitNetworks::Depth, "depth"}}};
-inline constexpr NameTable<Oracle, 3> kOracleNames{
-    {{Oracle::None, "none"}, {Oracle::Pose, "pose"}, {Oracle::Depth, "depth"}}};
+inline constexpr NameTable<Oracle, 4> kOracleNames{
+    {{Oracle::None, "none"}, {Oracle::Pose, "pose"}, {Oracle::Depth, "depth"}, {Oracle::Both, "both"}}};
 
 }  // namespace sfm

@@ -104,7 +104,8 @@ std::vector<torch::Tensor> Trainer::oracle_disparities(const Batch& batch) const
 StepResult Trainer::compute_losses(const Batch& batch) {
   const int64_t b = batch.target.size(0), n = batch.sources.size(1);
   std::vector<torch::Tensor> disparities;
-  if (config_.train.oracle == Oracle::Depth) {
+  const Oracle oracle = config_.train.oracle;
+  if (oracle == Oracle::Depth || oracle == Oracle::Both) {
     disparities = oracle_disparities(batch);
   } else {
     // Frozen: DispNet's disparity is a constant of the step (no graph), so only PoseExpNet learns.
@@ -114,7 +115,7 @@ StepResult Trainer::compute_losses(const Batch& batch) {
   }
   const auto stacked = batch.sources.reshape({b, 3 * n, batch.target.size(2), batch.target.size(3)});
   models::PoseExpOutput pe;
-  if (config_.train.oracle == Oracle::Pose) {
+  if (oracle == Oracle::Pose || oracle == Oracle::Both) {
     // The ablation "does DispNet learn depth when the motion is right": the
     // true motion stands in for PoseExpNet's, which is not run.
     if (!batch.gt_pose.defined()) {
@@ -193,6 +194,12 @@ StepResult Trainer::train_step(const Batch& batch) {
   }
   if (config_.train.freeze_depth || config_.train.oracle == Oracle::Depth) {
     for (auto& p : disp_net_->parameters()) p.mutable_grad() = torch::Tensor();
+  }
+  if (config_.train.oracle == Oracle::Both) {  // the truth on both sides: nothing to learn
+    ++step_;
+    result.step = step_;
+    result.lr = lr();
+    return result;
   }
   result.terms.total.backward();
   if (gradient_hook) {

@@ -455,6 +455,23 @@ TEST(TrainCli, DepthOracleTrainsThePoseNetworkOnTheTrueDepthFromThePreparedSnipp
   EXPECT_TRUE(torch::equal(after.disp->parameters()[0], before.disp_net()->parameters()[0]));
   EXPECT_FALSE(torch::equal(after.pose->parameters()[0], before.pose_net()->parameters()[0]));
 
+  // train.oracle: both. The true depth and the true motion (1 m a frame at
+  // 0.05 units per metre): the loss at the truth, below the untrained pose's,
+  // and neither network moves.
+  std::string both_config = config;
+  both_config.replace(both_config.find("oracle: depth"), 13, "oracle: both");
+  const auto b = run_cli("train --config " + write_config(dir, both_config) + " --out " + (dir / "both").string() +
+                         " --no-progress");
+  ASSERT_EQ(b.exit_code, 0) << b.output;
+  const auto both_rows = csv_rows(dir / "both" / "metrics.csv");
+  EXPECT_NEAR(std::stod(both_rows.at(1).at(column("disp_mean"))), expected, 1e-3 * expected);
+  EXPECT_NEAR(std::stod(both_rows.at(1).at(column("trans_mean"))), 0.05, 1e-3);
+  EXPECT_LT(std::stod(both_rows.at(1).at(column("photometric"))),
+            0.9 * std::stod(rows.at(1).at(column("photometric"))));
+  const auto unmoved = load_trained_networks((dir / "both" / "ckpt_00000002.pt").string());
+  EXPECT_TRUE(torch::equal(unmoved.disp->parameters()[0], before.disp_net()->parameters()[0]));
+  EXPECT_TRUE(torch::equal(unmoved.pose->parameters()[0], before.pose_net()->parameters()[0]));
+
   // Snippets without true depth: a one-line error that says where it comes from.
   sfm::testing::write_synthetic_snippets(dir / "plain", 6, 3, 64, 208);
   const auto cfg = write_config(dir, "data: {root: " + (dir / "plain").string() +

@@ -209,7 +209,7 @@ TEST(Config, EnumeratedOptionsUseTheirNameTables) {
   EXPECT_EQ(to_yaml(parse_config(to_yaml(d), "resolved.yaml")), to_yaml(d));
   EXPECT_NE(error_of("optim: {schedule: linear}\n").find("key 'optim.schedule': expected constant, step or cosine"),
             std::string::npos);
-  EXPECT_NE(error_of("train: {oracle: flow}\n").find("key 'train.oracle': expected none, pose or depth, got flow"),
+  EXPECT_NE(error_of("train: {oracle: flow}\n").find("key 'train.oracle': expected none, pose, depth or both, got flow"),
             std::string::npos);
   EXPECT_NE(error_of("train: {dist_backend: mpi}\n").find("expected auto, gloo or nccl, got mpi"), std::string::npos);
   EXPECT_NE(error_of("data: {on_bad_sample: ignore}\n").find("expected fail or skip, got ignore"), std::string::npos);
