@@ -95,6 +95,7 @@ void visit(Config& c, Visitor& v) {
     v.choice("init_networks", c.train.init_networks, kInitNetworksNames);
     v.field("freeze_depth", c.train.freeze_depth);
     v.field("freeze_pose_from_step", c.train.freeze_pose_from_step);
+    v.field("depth_from_step", c.train.depth_from_step);
     v.choice("oracle", c.train.oracle, kOracleNames);
     v.field("oracle_scale", c.train.oracle_scale);
     v.field("log_every", c.train.log_every);
@@ -341,6 +342,8 @@ void Config::validate(const std::string& o) const {
   require(train.keep_last >= 1, o, "train.keep_last", train.keep_last, "expected >= 1");
   require(train.threads >= 0, o, "train.threads", train.threads, "expected >= 0");
   require(train.dist_timeout_s > 0, o, "train.dist_timeout_s", train.dist_timeout_s, "expected > 0");
+  require(train.depth_from_step >= 0, o, "train.depth_from_step", train.depth_from_step,
+          "expected >= 0 (0: from the first step)");
   require(train.freeze_pose_from_step >= 0, o, "train.freeze_pose_from_step", train.freeze_pose_from_step,
           "expected >= 0 (0: never)");
   require((train.oracle != Oracle::Pose && train.oracle != Oracle::Both) ||

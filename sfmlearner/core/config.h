@@ -81,6 +81,7 @@ struct TrainConfig {
   InitNetworks init_networks = InitNetworks::Both;  // both | depth (DispNet alone: any snippet length's checkpoint)
   bool freeze_depth = false;       // DispNet does not learn (its disparity is a constant of each step)
   int64_t freeze_pose_from_step = 0;  // PoseExpNet stops learning at this step (0: never)
+  int64_t depth_from_step = 0;     // DispNet starts learning at this step (0: from the first); PoseExpNet first
   Oracle oracle = Oracle::None;    // none | pose | depth | both
   double oracle_scale = 0.05;      // network units per metre of the true translation or depth (depths of 2-200 m at
                                    // disparities 10-0.1, DispNet's 10 sigmoid + 0.01 away from its saturation)

@@ -110,7 +110,7 @@ StepResult Trainer::compute_losses(const Batch& batch) {
   } else {
     // Frozen: DispNet's disparity is a constant of the step (no graph), so only PoseExpNet learns.
     std::optional<torch::NoGradGuard> frozen;
-    if (config_.train.freeze_depth) frozen.emplace();
+    if (depth_frozen()) frozen.emplace();
     disparities = disp_net_->forward(batch.target).disparities;
   }
   const auto stacked = batch.sources.reshape({b, 3 * n, batch.target.size(2), batch.target.size(3)});
@@ -192,7 +192,7 @@ StepResult Trainer::train_step(const Batch& batch) {
     // it by its momentum.
     for (auto& p : pose_net_->parameters()) p.mutable_grad() = torch::Tensor();
   }
-  if (config_.train.freeze_depth || config_.train.oracle == Oracle::Depth) {
+  if (depth_frozen() || config_.train.oracle == Oracle::Depth) {
     for (auto& p : disp_net_->parameters()) p.mutable_grad() = torch::Tensor();
   }
   if (config_.train.oracle == Oracle::Both) {  // the truth on both sides: nothing to learn

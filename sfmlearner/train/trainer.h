@@ -70,6 +70,10 @@ class Trainer {
   void check_gradients() const;
   // train.oracle: depth: the snippets' true depth as DispNet's four disparities.
   std::vector<torch::Tensor> oracle_disparities(const Batch& batch) const;
+  // DispNet does not learn: train.freeze_depth, or before train.depth_from_step.
+  bool depth_frozen() const {
+    return config_.train.freeze_depth || step_ < config_.train.depth_from_step;
+  }
   bool pose_frozen() const {
     return config_.train.freeze_pose_from_step > 0 && step_ >= config_.train.freeze_pose_from_step;
   }

@@ -486,7 +486,8 @@ TEST(TrainCli, DepthOracleTrainsThePoseNetworkOnTheTrueDepthFromThePreparedSnipp
 
 // train.init_networks: depth starts DispNet from a checkpoint of another
 // snippet length (a 3-frame depth model's, for a 5-frame pose run), and
-// train.freeze_depth keeps it as it was while PoseExpNet learns.
+// train.freeze_depth keeps it as it was while PoseExpNet learns (and
+// train.depth_from_step: K for the first K steps).
 TEST(TrainCli, APoseRunStartsFromAnotherLengthsDispNetAndCanFreezeIt) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "three", 6, 3, 64, 208);
@@ -508,10 +509,16 @@ TEST(TrainCli, APoseRunStartsFromAnotherLengthsDispNetAndCanFreezeIt) {
                             (dir / "both").string() + " --no-progress");
   EXPECT_EQ(both.exit_code, 1);
   EXPECT_NE(both.output.find("do not match the config"), std::string::npos) << both.output;
-  for (const std::string frozen : {"false", "true"}) {
-    const auto out = dir / ("pose_" + frozen);
+  // {setting, DispNet kept as loaded after the run's two steps}
+  const std::vector<std::pair<std::string, bool>> settings = {
+      {"freeze_depth: false", false}, {"freeze_depth: true", true},
+      {"depth_from_step: 2", true},   // held still for steps 0 and 1
+      {"depth_from_step: 1", false}};  // learns at step 1
+  for (size_t i = 0; i < settings.size(); ++i) {
+    const auto& [setting, kept] = settings[i];
+    const auto out = dir / ("pose_" + std::to_string(i));
     const auto r = run_cli("train --config " +
-                           write_config(dir, pose_base + ", init_networks: depth, freeze_depth: " + frozen + "}\n") +
+                           write_config(dir, pose_base + ", init_networks: depth, " + setting + "}\n") +
                            " --out " + out.string() + " --no-progress");
     ASSERT_EQ(r.exit_code, 0) << r.output;
     const auto pose = load_trained_networks((out / "ckpt_00000002.pt").string());
@@ -519,8 +526,8 @@ TEST(TrainCli, APoseRunStartsFromAnotherLengthsDispNetAndCanFreezeIt) {
     ASSERT_EQ(a.size(), b.size());
     bool same = true;
     for (size_t k = 0; k < a.size(); ++k) same = same && torch::equal(a[k], b[k]);
-    EXPECT_EQ(same, frozen == "true") << frozen;  // trained on from the 3-frame DispNet, or kept as it was
-    if (frozen == "false") {
+    EXPECT_EQ(same, kept) << setting;  // trained on from the 3-frame DispNet, or kept as it was
+    if (!kept) {
       EXPECT_LT((a[0] - b[0]).abs().max().item<float>(), 0.01f);  // started from it
     }
     EXPECT_EQ(pose.pose->parameters()[0].size(1), 15);  // a 5-frame PoseExpNet: 5 x RGB in

@@ -105,6 +105,7 @@ TEST(Config, AutomaskFromStepNeedsAutomasking) {
       << error_of("loss: {automask_from_step: 750}\n");
   EXPECT_NE(error_of("loss: {automask: true, automask_from_step: -1}\n").find("expected >= 0"), std::string::npos);
   EXPECT_NE(error_of("train: {freeze_pose_from_step: -5}\n").find("train.freeze_pose_from_step"), std::string::npos);
+  EXPECT_NE(error_of("train: {depth_from_step: -1}\n").find("train.depth_from_step"), std::string::npos);
 }
 
 TEST(Config, SharedValidityNeedsTheValidityMask) {

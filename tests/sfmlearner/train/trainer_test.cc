@@ -156,6 +156,32 @@ TEST(Trainer, FrozenPoseNetStopsLearningAndDispNetGoesOn) {
   EXPECT_FALSE(same(disp2, snapshot(*t.disp_net())));
 }
 
+TEST(Trainer, DepthFromStepTrainsPoseNetFirst) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
+  const auto batch = first_batch(dir.path());
+  auto cfg = tiny_config(dir / "data", dir / "run", 4);
+  cfg = parse_config(to_yaml(cfg), "t.yaml", {"train.depth_from_step=2"});
+  Trainer t(cfg, torch::kCPU);
+  auto snapshot = [](torch::nn::Module& m) {
+    std::vector<torch::Tensor> out;
+    for (auto& p : m.parameters()) out.push_back(p.detach().clone());
+    return out;
+  };
+  auto same = [](const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+    for (size_t i = 0; i < a.size(); ++i)
+      if (!torch::equal(a[i], b[i])) return false;
+    return true;
+  };
+  const auto disp0 = snapshot(*t.disp_net()), pose0 = snapshot(*t.pose_net());
+  t.train_step(batch);
+  t.train_step(batch);
+  EXPECT_TRUE(same(disp0, snapshot(*t.disp_net())));  // steps 0 and 1: DispNet waits
+  EXPECT_FALSE(same(pose0, snapshot(*t.pose_net())));  // while PoseExpNet learns
+  t.train_step(batch);
+  EXPECT_FALSE(same(disp0, snapshot(*t.disp_net())));  // from step index 2 DispNet learns
+}
+
 TEST(Trainer, CheckpointErrorsNameTheFile) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
