@@ -195,21 +195,17 @@ StepResult Trainer::train_step(const Batch& batch) {
   if (depth_frozen() || config_.train.oracle == Oracle::Depth) {
     for (auto& p : disp_net_->parameters()) p.mutable_grad() = torch::Tensor();
   }
-  if (config_.train.oracle == Oracle::Both) {  // the truth on both sides: nothing to learn
-    ++step_;
-    result.step = step_;
-    result.lr = lr();
-    return result;
+  if (config_.train.oracle != Oracle::Both) {  // with the truth on both sides nothing learns
+    result.terms.total.backward();
+    if (gradient_hook) {
+      auto grads = std::vector<torch::Tensor>();
+      for (const auto& p : parameters())  // every rank freezes at the same step: the same list
+        if (p.grad().defined()) grads.push_back(p.grad());
+      gradient_hook(grads);
+    }
+    check_gradients();
+    optimizer_->step();
   }
-  result.terms.total.backward();
-  if (gradient_hook) {
-    auto grads = std::vector<torch::Tensor>();
-    for (const auto& p : parameters())  // every rank freezes at the same step: the same list
-      if (p.grad().defined()) grads.push_back(p.grad());
-    gradient_hook(grads);
-  }
-  check_gradients();
-  optimizer_->step();
   ++step_;
   result.step = step_;
   result.lr = lr();

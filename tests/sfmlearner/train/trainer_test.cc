@@ -37,6 +37,19 @@ std::vector<torch::Tensor> load_params(const std::string& ckpt) {
 }
 
 // The first batch (2 snippets) of the 3-frame 32 x 64 snippets in dir/data.
+// A copy of a network's weights, and whether two copies are equal.
+std::vector<torch::Tensor> snapshot(torch::nn::Module& m) {
+  std::vector<torch::Tensor> out;
+  for (auto& p : m.parameters()) out.push_back(p.detach().clone());
+  return out;
+}
+
+bool same(const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+  for (size_t i = 0; i < a.size(); ++i)
+    if (!torch::equal(a[i], b[i])) return false;
+  return true;
+}
+
 Batch first_batch(const std::filesystem::path& dir) {
   SnippetDataset ds((dir / "data").string(), "train", 3, 32, 64, Augmentation{});
   LoaderOptions lo;
@@ -135,16 +148,6 @@ TEST(Trainer, FrozenPoseNetStopsLearningAndDispNetGoesOn) {
   auto cfg = tiny_config(dir / "data", dir / "run", 4);
   cfg = parse_config(to_yaml(cfg), "t.yaml", {"train.freeze_pose_from_step=2"});
   Trainer t(cfg, torch::kCPU);
-  auto snapshot = [](torch::nn::Module& m) {
-    std::vector<torch::Tensor> out;
-    for (auto& p : m.parameters()) out.push_back(p.detach().clone());
-    return out;
-  };
-  auto same = [](const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
-    for (size_t i = 0; i < a.size(); ++i)
-      if (!torch::equal(a[i], b[i])) return false;
-    return true;
-  };
   const auto pose0 = snapshot(*t.pose_net());
   t.train_step(batch);
   t.train_step(batch);
@@ -163,16 +166,6 @@ TEST(Trainer, DepthFromStepTrainsPoseNetFirst) {
   auto cfg = tiny_config(dir / "data", dir / "run", 4);
   cfg = parse_config(to_yaml(cfg), "t.yaml", {"train.depth_from_step=2"});
   Trainer t(cfg, torch::kCPU);
-  auto snapshot = [](torch::nn::Module& m) {
-    std::vector<torch::Tensor> out;
-    for (auto& p : m.parameters()) out.push_back(p.detach().clone());
-    return out;
-  };
-  auto same = [](const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
-    for (size_t i = 0; i < a.size(); ++i)
-      if (!torch::equal(a[i], b[i])) return false;
-    return true;
-  };
   const auto disp0 = snapshot(*t.disp_net()), pose0 = snapshot(*t.pose_net());
   t.train_step(batch);
   t.train_step(batch);
