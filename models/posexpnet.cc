@@ -50,6 +50,20 @@ PoseExpNetImpl::PoseExpNetImpl(PoseExpNetOptions opts) : options(opts) {
     }
   }
   init_weights(*this);
+  if (options.initial_speed != 0) {
+    TORCH_CHECK(options.initial_speed > 0, "PoseExpNet: initial_speed must be >= 0, got ", options.initial_speed);
+    torch::NoGradGuard no_grad;
+    for (int64_t i = 0; i < n; ++i) {
+      // pose = kPoseScale * (W x + b): the bias carries the prior's t_z.
+      pose_pred->bias[6 * i + 2].fill_(-static_cast<double>(source_offset(i, n)) * options.initial_speed / kPoseScale);
+    }
+  }
+}
+
+int64_t source_offset(int64_t i, int64_t num_sources) {
+  TORCH_CHECK(num_sources >= 1 && i >= 0 && i < num_sources, "source_offset: source ", i, " of ", num_sources);
+  const int64_t half = num_sources / 2;
+  return i < half ? i - half : i - half + 1;
 }
 
 PoseExpOutput PoseExpNetImpl::forward(const torch::Tensor& target, const torch::Tensor& sources) {

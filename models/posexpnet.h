@@ -25,7 +25,17 @@ struct PoseExpNetOptions {
   bool batch_norm = false;
   Align align = Align::Resize;  // mask decoder alignment for sizes not divisible by 32
   PoseInput input = PoseInput::Frames;
+  // > 0: the network starts at a constant forward motion of this many
+  // network units per frame (a constant-velocity prior in the last layer's
+  // t_z biases): source i, k_i frames from the target (-N/2 .. -1, 1 .. N/2),
+  // starts at t_z = -k_i * initial_speed, the camera having moved forward by
+  // k_i * initial_speed. 0: the reference's zero biases.
+  double initial_speed = 0;
 };
+
+// The frame offset of source i from the target in an N-source snippet whose
+// sources are in time order around the middle target: -N/2 .. -1, 1 .. N/2.
+int64_t source_offset(int64_t i, int64_t num_sources);
 
 struct PoseExpOutput {
   torch::Tensor pose;  // [B,N,6] (tx, ty, tz, rx, ry, rz), target -> source i

@@ -54,6 +54,7 @@ void visit(Config& c, Visitor& v) {
     v.field("pose_batch_norm", c.model.pose_batch_norm);
     v.choice("pose_input", c.model.pose_input, kPoseInputNames);
     v.field("disp_init", c.model.disp_init);
+    v.field("pose_init_speed", c.model.pose_init_speed);
     v.choice("align", c.model.align, kAlignNames);
     v.field("explainability", c.model.explainability);
     v.choice("rotation", c.model.rotation, kRotationNames);
@@ -306,6 +307,8 @@ void Config::validate(const std::string& o) const {
           "expected 0 (model.width_mult) or a multiplier in (0, 4]");
   require(model.disp_init == 0 || (model.disp_init > 0.01 && model.disp_init < 10.01), o, "model.disp_init",
           model.disp_init, "expected 0 (the reference's zero bias) or a disparity in (0.01, 10.01)");
+  require(model.pose_init_speed >= 0 && model.pose_init_speed <= 1, o, "model.pose_init_speed", model.pose_init_speed,
+          "expected 0 (the reference's zero biases) or a forward motion per frame in (0, 1] network units");
   require(loss.smooth_weight >= 0, o, "loss.smooth_weight", loss.smooth_weight, "expected >= 0");
   require(loss.exp_weight >= 0, o, "loss.exp_weight", loss.exp_weight, "expected >= 0");
   require(loss.ssim_weight >= 0 && loss.ssim_weight <= 1, o, "loss.ssim_weight", loss.ssim_weight, "expected 0..1");
@@ -381,6 +384,7 @@ models::PoseExpNetOptions Config::posexpnet_options() const {
   o.batch_norm = model.batch_norm || model.pose_batch_norm;
   o.align = model.align;
   o.input = model.pose_input;
+  o.initial_speed = model.pose_init_speed;
   return o;
 }
 

@@ -37,6 +37,7 @@ struct ModelConfig {
   double width_mult = 1.0;         // channel multiplier; 1.0 = the paper (was model.width)
   double pose_width_mult = 0;      // PoseExpNet's own multiplier (0: model.width_mult; was model.pose_width)
   double disp_init = 0;            // DispNet's initial disparity (0: the reference's zero bias, 5.01)
+  double pose_init_speed = 0;      // PoseExpNet starts at this forward motion per frame, network units (0: at rest)
   bool batch_norm = false;         // both networks; the reference code uses none
   bool pose_batch_norm = false;    // PoseExpNet alone with batch norm (DispNet as model.batch_norm says)
   models::PoseInput pose_input = models::PoseInput::Frames;  // frames (the paper) | differences (frames and source - target)

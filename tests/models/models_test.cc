@@ -94,6 +94,42 @@ TEST(DispNet, InitialDisparitySetsWhatTheUntrainedNetworkPredicts) {
   EXPECT_THROW(DispNet{bad}, c10::Error);
 }
 
+TEST(PoseExpNet, InitialSpeedStartsAtAConstantForwardMotion) {
+  EXPECT_EQ(source_offset(0, 2), -1);
+  EXPECT_EQ(source_offset(1, 2), 1);
+  const std::vector<int64_t> five{source_offset(0, 4), source_offset(1, 4), source_offset(2, 4), source_offset(3, 4)};
+  EXPECT_EQ(five, (std::vector<int64_t>{-2, -1, 1, 2}));
+  torch::manual_seed(0);
+  const auto target = torch::rand({2, 3, 64, 208}) * 2 - 1;
+  const auto sources = torch::rand({2, 12, 64, 208}) * 2 - 1;
+  const double speed = 0.05;
+  PoseExpNetOptions o;
+  o.num_sources = 4;
+  o.width = 0.25;
+  o.explainability = false;
+  torch::manual_seed(1);
+  PoseExpNet at_rest(o);
+  o.initial_speed = speed;
+  torch::manual_seed(1);
+  PoseExpNet moving(o);
+  torch::NoGradGuard no_grad;
+  const auto rest = at_rest->forward(target, sources).pose;
+  const auto pose = moving->forward(target, sources).pose;
+  // The same random weights: only t_z moves, by -k * speed for the source k frames away
+  // (src_from_tgt: a source ahead of the target sees the scene nearer).
+  const auto shift = (pose - rest).mean(0);  // [N,6]
+  for (int64_t i = 0; i < 4; ++i) {
+    for (int64_t j = 0; j < 6; ++j) {
+      const double expected = j == 2 ? -static_cast<double>(five[i]) * speed : 0.0;
+      EXPECT_NEAR(shift[i][j].item<double>(), expected, 1e-6) << "source " << i << " component " << j;
+    }
+  }
+  // The random weights' own motion is small beside the prior's.
+  EXPECT_LT(rest.abs().max().item<double>(), 0.2 * speed);
+  o.initial_speed = -0.1;
+  EXPECT_THROW(PoseExpNet{o}, c10::Error);
+}
+
 TEST(PoseExpNet, ShapesAndMasksAt128x416) {
   torch::NoGradGuard no_grad;
   PoseExpNetOptions o;

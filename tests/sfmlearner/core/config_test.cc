@@ -136,6 +136,14 @@ TEST(Config, DisparityStartAndNormalisationAreChecked) {
   EXPECT_NE(error_of("loss: {disp_norm: -1}\n").find("loss.disp_norm"), std::string::npos);
 }
 
+TEST(Config, PoseInitialSpeedReachesPoseExpNetAndIsChecked) {
+  EXPECT_DOUBLE_EQ(parse_config("model: {pose_init_speed: 0.03}\n", "t.yaml").posexpnet_options().initial_speed, 0.03);
+  EXPECT_DOUBLE_EQ(parse_config("model: {}\n", "t.yaml").posexpnet_options().initial_speed, 0.0);
+  const auto e = error_of("model: {pose_init_speed: -0.1}\n");
+  EXPECT_NE(e.find("model.pose_init_speed"), std::string::npos) << e;
+  EXPECT_NE(e.find("a forward motion per frame"), std::string::npos) << e;
+}
+
 // model.width was the channel multiplier's old name (data.width is pixels):
 // still read, with a warning, and written under the new name.
 TEST(Config, TheMultipliersOldNamesAreReadAndWrittenAsWidthMult) {
