@@ -367,6 +367,15 @@ TEST(TrainCli, PoseOracleTrainsWithTheTrueMotionFromThePreparedSnippets) {
                                (dir / "learned").string() + " --no-progress");
   ASSERT_EQ(learned.exit_code, 0) << learned.output;
   EXPECT_LT(trans_mean_at_step_1("learned"), 0.1);  // the untrained pose network: near zero
+  // model.pose_init_speed: the untrained pose network starts at that forward motion per frame.
+  std::string moving_config = base + "}\n";
+  const std::string narrow = "width_mult: 0.25}";
+  moving_config.replace(moving_config.find(narrow), narrow.size(), "width_mult: 0.25, pose_init_speed: 0.03}");
+  const auto moving = run_cli("train --config " + write_config(dir, moving_config) + " --out " +
+                              (dir / "moving").string() + " --no-progress");
+  ASSERT_EQ(moving.exit_code, 0) << moving.output;
+  EXPECT_NEAR(trans_mean_at_step_1("moving"), 0.03, 0.005);
+  EXPECT_LT(trans_mean_at_step_1("learned"), 0.005);
 
   // Snippets without true poses: a one-line error that says where they come from.
   sfm::testing::write_synthetic_snippets(dir / "plain", 6, 3, 64, 208);
