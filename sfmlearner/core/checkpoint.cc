@@ -30,6 +30,13 @@ void save_checkpoint_file(const std::string& path, const models::DispNet& disp_n
     state.optimizer->save(optim);
     root.write("optimizer", optim);
   }
+  if (state.training_weights) {
+    torch::serialize::OutputArchive weights;
+    for (size_t i = 0; i < state.training_weights->size(); ++i) {
+      weights.write(std::to_string(i), (*state.training_weights)[i]);
+    }
+    root.write("training_weights", weights);
+  }
   root.write("step", torch::tensor(state.step));
   root.write("config", c10::IValue(to_yaml(*state.config)));
   root.write("rng_cpu", at::detail::getDefaultCPUGenerator().get_state());

@@ -11,6 +11,7 @@
 #include <torch/torch.h>
 
 #include <string>
+#include <vector>
 
 #include "geometry/transforms.h"
 #include "models/dispnet.h"
@@ -26,6 +27,10 @@ struct CheckpointState {
   const torch::optim::Optimizer* optimizer = nullptr;  // saved when set
   int64_t step = 0;
   const Config* config = nullptr;  // required
+  // optim.ema_decay: the networks are saved with their averaged weights (what
+  // evaluation and export use) and these, the weights training steps, beside
+  // them, for a resumed run. Saved when set.
+  const std::vector<torch::Tensor>* training_weights = nullptr;
 };
 
 // Writes `path` through a temporary file that replaces it only once complete

@@ -85,6 +85,7 @@ void visit(Config& c, Visitor& v) {
     v.choice("schedule", c.optim.schedule, kScheduleNames);
     v.field("step_size", c.optim.step_size);
     v.field("gamma", c.optim.gamma);
+    v.field("ema_decay", c.optim.ema_decay);
   });
   v.section("train", [&] {
     v.field("steps", c.train.steps);
@@ -332,6 +333,8 @@ void Config::validate(const std::string& o) const {
   require(optim.weight_decay >= 0, o, "optim.weight_decay", optim.weight_decay, "expected >= 0");
   require(optim.step_size >= 1, o, "optim.step_size", optim.step_size, "expected >= 1");
   require(optim.gamma > 0 && optim.gamma <= 1, o, "optim.gamma", optim.gamma, "expected (0, 1]");
+  require(optim.ema_decay >= 0 && optim.ema_decay < 1, o, "optim.ema_decay", optim.ema_decay,
+          "expected 0 (no weight averaging) or a decay in (0, 1), such as 0.99");
   require(train.steps >= 1, o, "train.steps", train.steps, "expected >= 1");
   require(train.max_seconds >= 0, o, "train.max_seconds", train.max_seconds, "expected >= 0 (0: no time budget)");
   require(std::regex_match(train.device, std::regex("auto|cpu|cuda(:[0-9]+)?")), o, "train.device", train.device,

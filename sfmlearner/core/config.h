@@ -62,6 +62,10 @@ struct OptimConfig {
   Schedule schedule = Schedule::Constant;  // constant | step | cosine
   int64_t step_size = 100000;         // schedule: step
   double gamma = 0.5;                 // schedule: step
+  // > 0: an exponential moving average of the weights with this decay (Polyak
+  // averaging) is what the held-out evaluation, validation, checkpoints'
+  // networks and exported models use; training steps the raw weights. 0: off.
+  double ema_decay = 0.0;
 };
 
 // Ablations: the ground truth stands in for one network's output.

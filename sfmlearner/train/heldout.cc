@@ -93,7 +93,7 @@ void HeldOutHook::after_step(Trainer& t, const StepResult& r, const Batch&) {
 
 void HeldOutHook::run(Trainer& t) {
   const auto t0 = std::chrono::steady_clock::now();
-  latest_ = evaluate_held_out(t, baselines_);
+  t.with_averaged_weights([&] { latest_ = evaluate_held_out(t, baselines_); });
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const auto& d = latest_.depth;
   std::string line = "step " + std::to_string(latest_.step) + ": held-out";

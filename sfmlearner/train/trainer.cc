@@ -67,6 +67,46 @@ Trainer::Trainer(Config config, torch::Device device)
       load_checkpoint(config_.train.init_checkpoint, /*weights_only=*/true);
     }
   }
+  if (config_.optim.ema_decay > 0) {
+    torch::NoGradGuard no_grad;
+    for (const auto& p : parameters()) average_.push_back(p.detach().clone());
+  }
+}
+
+void Trainer::update_average() {
+  if (average_.empty()) return;
+  // The decay warms up as TensorFlow's ExponentialMovingAverage with
+  // num_updates does, min(decay, (1 + n) / (10 + n)), so the early average
+  // is not held at the untrained weights.
+  ++averaged_steps_;
+  const double n = static_cast<double>(averaged_steps_);
+  const double decay = std::min(config_.optim.ema_decay, (1 + n) / (10 + n));
+  torch::NoGradGuard no_grad;
+  const auto params = parameters();
+  for (size_t i = 0; i < params.size(); ++i) average_[i].lerp_(params[i].detach(), 1 - decay);
+}
+
+void Trainer::swap_average() {
+  torch::NoGradGuard no_grad;
+  const auto params = parameters();
+  for (size_t i = 0; i < params.size(); ++i) {
+    auto held = params[i].detach().clone();
+    params[i].detach().copy_(average_[i]);
+    average_[i].copy_(held);
+  }
+  average_in_ = !average_in_;
+}
+
+void Trainer::with_averaged_weights(const std::function<void()>& fn) {
+  if (average_.empty() || average_in_) return fn();
+  swap_average();
+  try {
+    fn();
+  } catch (...) {
+    swap_average();
+    throw;
+  }
+  swap_average();
 }
 
 std::vector<torch::Tensor> Trainer::parameters() const {
@@ -205,6 +245,7 @@ StepResult Trainer::train_step(const Batch& batch) {
     }
     check_gradients();
     optimizer_->step();
+    update_average();
   }
   ++step_;
   result.step = step_;
@@ -233,8 +274,18 @@ double Trainer::lr() const {
   return static_cast<const torch::optim::AdamOptions&>(optimizer_->param_groups().front().options()).lr();
 }
 
-void Trainer::save_checkpoint(const std::string& path) const {
-  save_checkpoint_file(path, disp_net_, pose_net_, CheckpointState{optimizer_.get(), step_, &config_});
+void Trainer::save_checkpoint(const std::string& path) {
+  if (average_.empty()) {
+    save_checkpoint_file(path, disp_net_, pose_net_, CheckpointState{optimizer_.get(), step_, &config_});
+    return;
+  }
+  std::vector<torch::Tensor> training;
+  for (const auto& p : parameters()) training.push_back(p.detach().clone());
+  with_averaged_weights([&] {
+    CheckpointState state{optimizer_.get(), step_, &config_};
+    state.training_weights = &training;
+    save_checkpoint_file(path, disp_net_, pose_net_, state);
+  });
 }
 
 void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
@@ -242,7 +293,27 @@ void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
   read_network_weights(root, path, disp_net_, pose_net_);
   disp_net_->to(device_);
   pose_net_->to(device_);
-  if (weights_only) return;
+  if (weights_only) return;  // the averaged weights, where the run kept an average: what it evaluated
+  torch::serialize::InputArchive training;
+  if (root.try_read("training_weights", training)) {
+    // The networks were saved averaged: the average goes on, training resumes from its own weights.
+    torch::NoGradGuard no_grad;
+    const auto params = parameters();
+    if (!average_.empty()) {
+      for (size_t i = 0; i < params.size(); ++i) average_[i].copy_(params[i].detach());
+    }
+    for (size_t i = 0; i < params.size(); ++i) {
+      torch::Tensor w;
+      if (!training.try_read(std::to_string(i), w) || !w.sizes().equals(params[i].sizes())) {
+        fail(path, "its training_weights do not match the networks (entry " + std::to_string(i) + ")");
+      }
+      params[i].detach().copy_(w);
+    }
+  } else if (!average_.empty()) {
+    torch::NoGradGuard no_grad;
+    const auto params = parameters();
+    for (size_t i = 0; i < params.size(); ++i) average_[i].copy_(params[i].detach());
+  }
   torch::serialize::InputArchive optim;
   if (!root.try_read("optimizer", optim)) fail(path, "holds no optimiser state: it can start a run, not resume one");
   optimizer_->load(optim);
@@ -250,6 +321,7 @@ void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
   root.read("step", step);
   root.read("rng_cpu", rng);
   step_ = step.item<int64_t>();
+  averaged_steps_ = step_;
   auto generator = at::detail::getDefaultCPUGenerator();
   generator.set_state(rng);
 }
@@ -540,7 +612,8 @@ class ValidationHook : public Hook {
   void after_step(Trainer& t, const StepResult& r, const Batch&) override {
     const auto& c = t.config().train;
     if (c.val_every <= 0 || (r.step % c.val_every != 0 && !r.last)) return;
-    const auto m = t.evaluate(batches_);
+    std::map<std::string, double> m;
+    t.with_averaged_weights([&] { m = t.evaluate(batches_); });
     spdlog::info("step {}: validation loss {:.5f} (photometric {:.5f}) over {} batches", r.step, m.at("total"),
                  m.at("photometric"), batches_.size());
     summary_.best_val = std::min(best_, m.at("total"));

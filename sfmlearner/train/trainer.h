@@ -49,8 +49,9 @@ class Trainer {
   double lr() const;
 
   // One file: both networks, the optimizer, the step, the config and the RNG
-  // state; written to a temporary name and renamed.
-  void save_checkpoint(const std::string& path) const;
+  // state; written to a temporary name and renamed. With optim.ema_decay the
+  // networks are the averaged ones, and the training weights are kept beside them.
+  void save_checkpoint(const std::string& path);
   // Restores everything (resume), or with weights_only the networks alone (fine-tuning).
   void load_checkpoint(const std::string& path, bool weights_only = false);
 
@@ -65,6 +66,12 @@ class Trainer {
   models::PoseExpNet& pose_net() { return pose_net_; }
   std::vector<torch::Tensor> parameters() const;
 
+  // optim.ema_decay > 0: runs `fn` with the averaged weights in the networks
+  // (the held-out evaluation, validation, checkpoints), then puts the training
+  // weights back; without averaging, just runs `fn`.
+  void with_averaged_weights(const std::function<void()>& fn);
+  bool averaging() const { return !average_.empty(); }
+
  private:
   void check_finite(const losses::LossTerms& terms) const;
   void check_gradients() const;
@@ -78,6 +85,10 @@ class Trainer {
     return config_.train.freeze_pose_from_step > 0 && step_ >= config_.train.freeze_pose_from_step;
   }
 
+  // optim.ema_decay's running average, one tensor per parameters() entry.
+  void update_average();
+  void swap_average();
+
   Config config_;
   torch::Device device_;
   losses::LossOptions loss_options_;
@@ -85,6 +96,9 @@ class Trainer {
   models::PoseExpNet pose_net_{nullptr};
   std::unique_ptr<torch::optim::Adam> optimizer_;
   int64_t step_ = 0;
+  std::vector<torch::Tensor> average_;  // empty without optim.ema_decay
+  int64_t averaged_steps_ = 0;          // updates since the average started (its warm-up)
+  bool average_in_ = false;             // the networks hold the average now
 };
 
 class Hook {

@@ -96,6 +96,33 @@ TEST(TrainCli, ResumeThroughTheCommandLineIsBitExact) {
   };
   const auto a = params(dir / "a" / "ckpt_00000008.pt"), b = params(dir / "b" / "ckpt_00000008.pt");
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i])) << i;
+
+  // With optim.ema_decay the checkpoint's networks are the average, and the
+  // resumed run's average and training weights are the straight run's.
+  const std::string ema = " --set optim.ema_decay=0.5";
+  ASSERT_EQ(run_cli("train --config " + cfg + " --out " + (dir / "c").string() + ema).exit_code, 0);
+  ASSERT_EQ(run_cli("train --config " + cfg + " --out " + (dir / "d").string() + ema + " --set train.steps=4")
+                .exit_code,
+            0);
+  const auto resumed = run_cli("train --config " + cfg + " --out " + (dir / "d").string() + ema + " --resume");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+  auto averaged = [](const std::filesystem::path& p) {
+    const auto nets = load_trained_networks(p.string());
+    auto out = nets.disp->parameters();
+    const auto q = nets.pose->parameters();
+    out.insert(out.end(), q.begin(), q.end());
+    return out;
+  };
+  const auto c = params(dir / "c" / "ckpt_00000008.pt"), d = params(dir / "d" / "ckpt_00000008.pt");
+  const auto ca = averaged(dir / "c" / "ckpt_00000008.pt"), da = averaged(dir / "d" / "ckpt_00000008.pt");
+  bool averaging = false;
+  for (size_t i = 0; i < c.size(); ++i) {
+    EXPECT_TRUE(torch::equal(c[i], d[i])) << i;
+    EXPECT_TRUE(torch::equal(ca[i], da[i])) << i;
+    averaging = averaging || !torch::equal(ca[i], c[i]);
+  }
+  EXPECT_TRUE(averaging) << "the exported networks are the training weights";
+  EXPECT_EQ(checkpoint_config((dir / "c" / "ckpt_00000008.pt").string()).optim.ema_decay, 0.5);
 }
 
 // train.max_seconds: a time budget ends the run at the step that spends it,

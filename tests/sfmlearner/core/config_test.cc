@@ -144,6 +144,18 @@ TEST(Config, PoseInitialSpeedReachesPoseExpNetAndIsChecked) {
   EXPECT_NE(e.find("a forward motion per frame"), std::string::npos) << e;
 }
 
+TEST(Config, WeightAveragingDecayIsChecked) {
+  EXPECT_DOUBLE_EQ(parse_config("optim: {ema_decay: 0.99}\n", "t.yaml").optim.ema_decay, 0.99);
+  EXPECT_DOUBLE_EQ(parse_config("optim: {}\n", "t.yaml").optim.ema_decay, 0.0);
+  for (const char* bad : {"optim: {ema_decay: 1.0}\n", "optim: {ema_decay: -0.5}\n"}) {
+    const auto e = error_of(bad);
+    EXPECT_NE(e.find("optim.ema_decay"), std::string::npos) << e;
+    EXPECT_NE(e.find("a decay in (0, 1)"), std::string::npos) << e;
+  }
+  // Written back under its name (a run's config.yaml, a checkpoint's config).
+  EXPECT_NE(to_yaml(parse_config("optim: {ema_decay: 0.9}\n", "t.yaml")).find("ema_decay: 0.9"), std::string::npos);
+}
+
 // model.width was the channel multiplier's old name (data.width is pixels):
 // still read, with a warning, and written under the new name.
 TEST(Config, TheMultipliersOldNamesAreReadAndWrittenAsWidthMult) {

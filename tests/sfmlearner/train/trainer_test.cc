@@ -120,6 +120,67 @@ TEST(Trainer, NanLossStopsNamingTheStepAndTermAndKeepsTheCheckpoint) {
   EXPECT_EQ(again.step(), 1);
 }
 
+// optim.ema_decay: training steps the raw weights; evaluation and checkpoints
+// see their exponential moving average (with TensorFlow's warm-up), and a
+// resumed run carries on both exactly.
+TEST(Trainer, WeightAveragingEvaluatesTheAverageAndResumesBoth) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
+  auto cfg = parse_config(to_yaml(tiny_config(dir / "data", dir / "run", 5)), "t.yaml", {"optim.ema_decay=0.3"});
+  Trainer t(cfg, torch::kCPU);
+  const auto batch = first_batch(dir.path());
+  auto params = [](Trainer& tr) {
+    std::vector<torch::Tensor> out;
+    for (auto& p : tr.parameters()) out.push_back(p.detach().clone());
+    return out;
+  };
+  auto expected = params(t);  // the average starts at the initial weights
+  for (int n = 1; n <= 3; ++n) {
+    t.train_step(batch);
+    const double d = std::min(0.3, (1.0 + n) / (10.0 + n));  // 0.18, 0.25, then the decay itself
+    const auto now = params(t);
+    for (size_t i = 0; i < now.size(); ++i) expected[i] = d * expected[i] + (1 - d) * now[i];
+  }
+  const auto training = params(t);
+  std::vector<torch::Tensor> averaged;
+  t.with_averaged_weights([&] { averaged = params(t); });
+  ASSERT_EQ(averaged.size(), expected.size());
+  bool moved = false;
+  for (size_t i = 0; i < averaged.size(); ++i) {
+    EXPECT_TRUE(torch::allclose(averaged[i], expected[i], 1e-5, 1e-7)) << "parameter " << i;
+    moved = moved || !torch::equal(averaged[i], training[i]);
+  }
+  EXPECT_TRUE(moved) << "the average equals the training weights";
+  EXPECT_TRUE(same(params(t), training)) << "the training weights are not back after the evaluation";
+
+  // The checkpoint's networks are the average (what export and eval use) ...
+  const std::string ckpt = (dir / "avg.pt").string();
+  t.save_checkpoint(ckpt);
+  EXPECT_TRUE(same(params(t), training));
+  const auto nets = load_trained_networks(ckpt);
+  auto saved = nets.disp->parameters();
+  const auto pose = nets.pose->parameters();
+  saved.insert(saved.end(), pose.begin(), pose.end());
+  EXPECT_TRUE(same(saved, averaged));
+  // ... and a resumed trainer steps the training weights and averages on as
+  // the uninterrupted one does.
+  Trainer u(cfg, torch::kCPU);
+  u.load_checkpoint(ckpt);
+  EXPECT_TRUE(same(params(u), training));
+  t.train_step(batch);
+  u.train_step(batch);
+  EXPECT_TRUE(same(params(u), params(t)));
+  std::vector<torch::Tensor> ta, ua;
+  t.with_averaged_weights([&] { ta = params(t); });
+  u.with_averaged_weights([&] { ua = params(u); });
+  EXPECT_TRUE(same(ua, ta));
+  // Without averaging the checkpoint holds the training weights alone.
+  Trainer plain(tiny_config(dir / "data", dir / "run", 5), torch::kCPU);
+  std::vector<torch::Tensor> inside;
+  plain.with_averaged_weights([&] { inside = params(plain); });
+  EXPECT_TRUE(same(inside, params(plain)));
+}
+
 TEST(Trainer, AutomaskingStartsAtItsStep) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
