@@ -24,6 +24,7 @@ optim:
   schedule: step
   step_size: 4000
   gamma: 0.1
+  ema_decay: 0.99
 train:
   steps: 5000
   seed: 0
