@@ -67,10 +67,13 @@ Trainer::Trainer(Config config, torch::Device device)
       load_checkpoint(config_.train.init_checkpoint, /*weights_only=*/true);
     }
   }
-  if (config_.optim.ema_decay > 0) {
-    torch::NoGradGuard no_grad;
-    for (const auto& p : parameters()) average_.push_back(p.detach().clone());
-  }
+  if (config_.optim.ema_decay > 0) restart_average();
+}
+
+void Trainer::restart_average() {
+  torch::NoGradGuard no_grad;
+  average_.clear();
+  for (const auto& p : parameters()) average_.push_back(p.detach().clone());
 }
 
 void Trainer::update_average() {
@@ -275,15 +278,10 @@ double Trainer::lr() const {
 }
 
 void Trainer::save_checkpoint(const std::string& path) {
-  if (average_.empty()) {
-    save_checkpoint_file(path, disp_net_, pose_net_, CheckpointState{optimizer_.get(), step_, &config_});
-    return;
-  }
-  std::vector<torch::Tensor> training;
-  for (const auto& p : parameters()) training.push_back(p.detach().clone());
   with_averaged_weights([&] {
     CheckpointState state{optimizer_.get(), step_, &config_};
-    state.training_weights = &training;
+    // While the networks hold the average, average_ holds the training weights.
+    if (!average_.empty()) state.training_weights = &average_;
     save_checkpoint_file(path, disp_net_, pose_net_, state);
   });
 }
@@ -294,14 +292,13 @@ void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
   disp_net_->to(device_);
   pose_net_->to(device_);
   if (weights_only) return;  // the averaged weights, where the run kept an average: what it evaluated
+  // The networks as saved (the average, where the run kept one) start the
+  // average; a run that kept one resumes training from its own weights.
+  if (!average_.empty()) restart_average();
   torch::serialize::InputArchive training;
   if (root.try_read("training_weights", training)) {
-    // The networks were saved averaged: the average goes on, training resumes from its own weights.
     torch::NoGradGuard no_grad;
     const auto params = parameters();
-    if (!average_.empty()) {
-      for (size_t i = 0; i < params.size(); ++i) average_[i].copy_(params[i].detach());
-    }
     for (size_t i = 0; i < params.size(); ++i) {
       torch::Tensor w;
       if (!training.try_read(std::to_string(i), w) || !w.sizes().equals(params[i].sizes())) {
@@ -309,10 +306,6 @@ void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
       }
       params[i].detach().copy_(w);
     }
-  } else if (!average_.empty()) {
-    torch::NoGradGuard no_grad;
-    const auto params = parameters();
-    for (size_t i = 0; i < params.size(); ++i) average_[i].copy_(params[i].detach());
   }
   torch::serialize::InputArchive optim;
   if (!root.try_read("optimizer", optim)) fail(path, "holds no optimiser state: it can start a run, not resume one");

@@ -70,7 +70,6 @@ class Trainer {
   // (the held-out evaluation, validation, checkpoints), then puts the training
   // weights back; without averaging, just runs `fn`.
   void with_averaged_weights(const std::function<void()>& fn);
-  bool averaging() const { return !average_.empty(); }
 
  private:
   void check_finite(const losses::LossTerms& terms) const;
@@ -88,6 +87,7 @@ class Trainer {
   // optim.ema_decay's running average, one tensor per parameters() entry.
   void update_average();
   void swap_average();
+  void restart_average();  // the average starts at the networks' weights now
 
   Config config_;
   torch::Device device_;
