@@ -23,6 +23,9 @@ void add_prepare_command(CLI::App& app) {
   cmd->add_option("--seq-length", o->seq_length, "Frames per snippet (3, 5 or 7), target in the middle")
       ->capture_default_str()
       ->check(CLI::IsMember({3, 5, 7}));
+  cmd->add_option("--stride", o->stride, "Frames between a snippet's neighbours: t + k * stride (2 doubles the motion; Cityscapes steps twice this)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--height", o->height, "Frame height after resizing")->capture_default_str();
   cmd->add_option("--width", o->width, "Frame width after resizing")->capture_default_str();
   cmd->add_option("--test-scenes", o->test_scenes, "kitti_raw_eigen: drives to exclude (splits/eigen/test_scenes.txt)");

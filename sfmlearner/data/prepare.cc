@@ -42,7 +42,7 @@ struct Sequence {
   std::vector<std::string> ids;     // frame ids (file stems)
   Eigen::Matrix3d K;
   int full_width = 0, full_height = 0;
-  int stride = 1;          // snippet frames t + k * stride (Cityscapes: every second frame)
+  int stride = 1;          // snippet frames t + k * stride (PrepareOptions::stride; Cityscapes twice it)
   int resize_height = 0;   // resize to this height, then keep the top `height` rows (0: no crop)
   // world_from_cam per kept frame where the data has ground truth (the
   // synthetic world's ground_truth/poses_0X.txt); empty otherwise.
@@ -51,6 +51,9 @@ struct Sequence {
   // (the synthetic world's ground_truth/depth_0X/); empty otherwise.
   std::vector<std::string> depths;
 };
+
+// Frames of its sequence one snippet spans.
+int64_t span(const PrepareOptions& o) { return (o.seq_length - 1) * o.stride + 1; }
 
 // A stable string hash (std::hash differs between standard libraries).
 uint64_t fnv1a(const std::string& s) {
@@ -174,10 +177,12 @@ std::vector<Sequence> kitti_raw_sequences(const PrepareOptions& o, PrepareSummar
             s.depths.push_back(depth.string());
           }
         }
-        if (static_cast<int64_t>(s.frames.size()) < o.seq_length) {
+        s.stride = static_cast<int>(o.stride);
+        if (static_cast<int64_t>(s.frames.size()) < span(o)) {
           summary.warnings.push_back(data.string() + ": only " + std::to_string(s.frames.size()) +
-                                     " usable frames, fewer than seq_length " + std::to_string(o.seq_length) +
-                                     "; drive skipped");
+                                     " usable frames, fewer than the " + std::to_string(span(o)) +
+                                     " a snippet spans (seq_length " + std::to_string(o.seq_length) + ", stride " +
+                                     std::to_string(o.stride) + "); drive skipped");
           spdlog::warn("{}", summary.warnings.back());
           continue;
         }
@@ -204,10 +209,12 @@ std::vector<Sequence> kitti_odom_sequences(const PrepareOptions& o, PrepareSumma
     s.name = seq;
     s.frames = list_images(images);
     for (const auto& f : s.frames) s.ids.push_back(fs::path(f).stem().string());
+    s.stride = static_cast<int>(o.stride);
     ++summary.drives;
     summary.frames += static_cast<int64_t>(s.frames.size());
-    if (static_cast<int64_t>(s.frames.size()) < o.seq_length) {
-      summary.warnings.push_back(images.string() + ": only " + std::to_string(s.frames.size()) + " frames; skipped");
+    if (static_cast<int64_t>(s.frames.size()) < span(o)) {
+      summary.warnings.push_back(images.string() + ": only " + std::to_string(s.frames.size()) +
+                                 " frames, fewer than the " + std::to_string(span(o)) + " a snippet spans; skipped");
       spdlog::warn("{}", summary.warnings.back());
       continue;
     }
@@ -337,7 +344,7 @@ std::vector<Sequence> cityscapes_sequences(const PrepareOptions& o, PrepareSumma
       for (auto& [seq_name, frames] : by_seq) {
         Sequence s;
         s.name = seq_name;
-        s.stride = 2;
+        s.stride = static_cast<int>(2 * o.stride);
         s.resize_height = static_cast<int>(std::lround(o.height * 4.0 / 3.0));  // 171 for 128: bottom quarter cropped
         std::vector<int> numbers;
         for (const auto& f : frames) {
@@ -503,13 +510,13 @@ PrepareSummary prepare_video(const PrepareOptions& o) {
     char id[24];
     std::snprintf(id, sizeof(id), "%06lld", static_cast<long long>(frame_number));
     window.emplace_back(id, small);
-    if (static_cast<int64_t>(window.size()) < o.seq_length) continue;
-    const std::string target = window[static_cast<size_t>(half)].first;
+    if (static_cast<int64_t>(window.size()) < span(o)) continue;
+    const std::string target = window[static_cast<size_t>(half * o.stride)].first;
     if (fs::exists(dir / (target + ".jpg")) && fs::exists(dir / (target + "_cam.txt"))) {
       ++summary.snippets_existing;
     } else {
       std::vector<cv::Mat> frames;
-      for (const auto& w : window) frames.push_back(w.second);
+      for (int64_t k = 0; k < o.seq_length; ++k) frames.push_back(window[static_cast<size_t>(k * o.stride)].second);
       write_snippet_files(o, dir, target, frames, output_intrinsics(o, K, full_w, full_h, 0));
       ++summary.snippets_written;
     }
@@ -518,8 +525,9 @@ PrepareSummary prepare_video(const PrepareOptions& o) {
     if (o.progress && ::isatty(2)) std::fprintf(stderr, "\rprepare: %zu snippets", snippets.size());
   }
   if (o.progress && ::isatty(2)) std::fprintf(stderr, "\n");
-  if (summary.frames < o.seq_length) {
-    throw OptionError(input.string() + ": only " + std::to_string(summary.frames) + " frames (after {every}), fewer than {seq_length}");
+  if (summary.frames < span(o)) {
+    throw OptionError(input.string() + ": only " + std::to_string(summary.frames) + " frames (after {every}), fewer than the " +
+                      std::to_string(span(o)) + " a snippet of {seq_length} frames at {stride} spans");
   }
   summary.drives = summary.sequences = 1;
   write_split_lists(o, snippets, summary);
@@ -562,6 +570,7 @@ PrepareSummary prepare(const PrepareOptions& o) {
   PrepareSummary summary;
   if (o.seq_length < 3 || o.seq_length % 2 == 0) throw OptionError("{seq_length} must be odd and >= 3, got " + std::to_string(o.seq_length));
   if (o.height < 16 || o.width < 16) throw OptionError("{height} and {width} must be >= 16");
+  if (o.stride < 1) throw OptionError("{stride} must be >= 1 (frames between a snippet's neighbours), got " + std::to_string(o.stride));
   ensure_writable_folder(o.output_dir);
   std::error_code ec;
   if (o.dataset != "video" && !fs::is_directory(o.input_dir, ec)) fail(o.input_dir, "input folder not found");

@@ -25,6 +25,12 @@ struct PrepareOptions {
   std::string input_dir;
   std::string output_dir;
   int64_t seq_length = 3;
+  // Frames between a snippet's neighbours: a snippet is frames t + k * stride
+  // of its sequence (after static frames are dropped; video: of the frames
+  // --every keeps), so 2 doubles the motion between target and sources.
+  // Cityscapes, whose reference preparation already takes every second
+  // frame, steps 2 * stride.
+  int64_t stride = 1;
   int64_t height = 128;
   int64_t width = 416;
   std::string test_scenes;    // kitti_raw_eigen: drives to exclude (test_scenes.txt); "" = none

@@ -131,6 +131,60 @@ TEST(PrepareKittiRaw, RepeatedFramesAreDetectedAsStaticAndDropped) {
   EXPECT_FALSE(fs::exists(out2 / "prep/2011_09_26_drive_0002_sync_02/0000000002.jpg"));
 }
 
+// --stride 2, through the command line: a snippet is frames t - 2, t, t + 2,
+// its true relative poses span two frames, and a drive too short for that
+// span is skipped with a warning that says so.
+TEST(PrepareKittiRaw, StrideTwoTakesEverySecondFrameIntoEachSnippet) {
+  TempDir raw, out;
+  const auto date = raw.path() / "2011_09_26";
+  sfm::testing::write_kitti_calib(date);
+  const auto drive = date / "2011_09_26_drive_0001_sync";
+  sfm::testing::write_kitti_camera(drive, 2, 7, false, 416, 128);
+  fs::create_directories(drive / "ground_truth");
+  {
+    std::ofstream poses(drive / "ground_truth/poses_02.txt");  // forward at 1 m per frame
+    for (int i = 0; i < 7; ++i) poses << "1 0 0 0 0 1 0 0 0 0 1 " << i << "\n";
+  }
+  sfm::testing::write_kitti_camera(date / "2011_09_26_drive_0002_sync", 2, 4, false, 416, 128);
+  const auto r = sfm::testing::run_cli("prepare --input " + raw.path().string() + " --output " + out.path().string() +
+                                       " --cameras 2 --stride 2 --height 64 --width 208 --val-fraction 0");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  // Targets 2, 3, 4 of the 7-frame drive (stride 1 would give 1..5); the
+  // 4-frame drive cannot hold a 5-frame span.
+  EXPECT_NE(r.output.find("snippets: 3 written"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("fewer than the 5 a snippet spans"), std::string::npos) << r.output;
+  const fs::path seq = out.path() / "2011_09_26_drive_0001_sync_02";
+  EXPECT_TRUE(fs::exists(seq / "0000000002.jpg"));
+  EXPECT_TRUE(fs::exists(seq / "0000000004.jpg"));
+  EXPECT_FALSE(fs::exists(seq / "0000000001.jpg"));
+  EXPECT_FALSE(fs::exists(seq / "0000000005.jpg"));
+  // The snippet of frame 3 begins with frame 1, not frame 2.
+  const cv::Mat wide = cv::imread((seq / "0000000003.jpg").string());
+  ASSERT_EQ(wide.size(), cv::Size(3 * 208, 64));
+  auto diff_to = [&](int frame) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%010d.png", frame);
+    cv::Mat small, d;
+    cv::resize(cv::imread((drive / "image_02/data" / name).string()), small, cv::Size(208, 64), 0, 0, cv::INTER_AREA);
+    cv::absdiff(wide(cv::Rect(0, 0, 208, 64)), small, d);
+    return cv::mean(d)[0];
+  };
+  EXPECT_LT(diff_to(1), 3.0);  // JPEG only
+  EXPECT_GT(diff_to(2), 2 * diff_to(1));
+  // src_from_tgt: the source two frames back sees the target 2 m ahead.
+  const auto rows = read_number_rows((seq / "0000000003_pose.txt").string(), 12);
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_DOUBLE_EQ(rows[0][11], 2.0);
+  EXPECT_DOUBLE_EQ(rows[1][11], -2.0);
+  SnippetDataset ds(out.path().string(), "train", 3, 64, 208, Augmentation{});
+  EXPECT_EQ(ds.size(), 3u);
+
+  const auto zero = sfm::testing::run_cli("prepare --input " + raw.path().string() + " --output " +
+                                          (out / "zero").string() + " --stride 0");
+  EXPECT_NE(zero.exit_code, 0);
+  EXPECT_NE(zero.output.find("--stride"), std::string::npos) << zero.output;
+}
+
 TEST(PrepareKittiRaw, BadInputNamesTheFileAndLeavesNoHalfWrittenSnippet) {
   TempDir raw;
   const auto date = raw.path() / "2011_09_26";
@@ -321,6 +375,46 @@ TEST(PrepareVideo, ImageFolderWithExplicitIntrinsics) {
   const auto K = read_cam_file((dir / "out/frames/000002_cam.txt").string());
   EXPECT_NEAR(K[1][1].item<double>(), 150.0 * 32 / 100, 1e-4);  // fy defaults to fx
   EXPECT_NEAR(K[0][2].item<double>(), 99.0 * 64 / 200, 1e-4);
+}
+
+// A video's snippets at --stride 2: frames t - 2, t, t + 2 of those --every keeps.
+TEST(PrepareVideo, StrideSpacesTheSnippetsFrames) {
+  TempDir dir;
+  fs::create_directories(dir / "frames");
+  const auto frames = sliding_frames(6, 0, 200, 100);
+  for (int i = 0; i < 6; ++i) cv::imwrite((dir / ("frames/f" + std::to_string(i) + ".png")).string(), frames[i]);
+  PrepareOptions o;
+  o.dataset = "video";
+  o.input_dir = (dir / "frames").string();
+  o.output_dir = (dir / "out").string();
+  o.height = 64;
+  o.width = 128;
+  o.stride = 2;
+  o.progress = false;
+  o.video.fx = 150;
+  const auto s = prepare(o);
+  EXPECT_EQ(s.snippets_written, 2);  // targets 2 and 3
+  EXPECT_TRUE(fs::exists(dir / "out/frames/000003.jpg"));
+  const cv::Mat wide = cv::imread((dir / "out/frames/000003.jpg").string());
+  ASSERT_EQ(wide.size(), cv::Size(3 * 128, 64));
+  auto diff = [&](int k, int frame) {
+    cv::Mat small, d;
+    cv::resize(frames[frame], small, cv::Size(128, 64), 0, 0, cv::INTER_AREA);
+    cv::absdiff(wide(cv::Rect(128 * k, 0, 128, 64)), small, d);
+    return cv::mean(d)[0];
+  };
+  for (int k = 0; k < 3; ++k) {  // frames 1, 3, 5, each nearer its frame than the frame before it
+    EXPECT_LT(diff(k, 1 + 2 * k), 6.0) << "frame " << k;  // JPEG only
+    EXPECT_LT(2 * diff(k, 1 + 2 * k), diff(k, 2 * k)) << "frame " << k;
+  }
+  o.output_dir = (dir / "out2").string();
+  o.stride = 3;  // a 7-frame span in 6 frames
+  try {
+    prepare(o);
+    FAIL();
+  } catch (const OptionError& e) {
+    EXPECT_NE(std::string(e.what()).find("fewer than the 7 a snippet"), std::string::npos) << e.what();
+  }
 }
 
 // A camera's folder: upper-case .JPG and .JPEG names, as `infer` reads them.
