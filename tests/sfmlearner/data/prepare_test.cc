@@ -354,20 +354,28 @@ TEST(PrepareVideo, VideoFileWithFieldOfViewSubsamplingAndStaticFrames) {
   EXPECT_NE(junk.output.find("junk.mp4"), std::string::npos) << junk.output;
 }
 
-TEST(PrepareVideo, ImageFolderWithExplicitIntrinsics) {
-  TempDir dir;
+// `frames` written as dir/frames/f<i>.png, and the options that prepare that
+// folder as a video into dir/out (fx 150, no progress output).
+PrepareOptions image_folder_video(const fs::path& dir, const std::vector<cv::Mat>& frames) {
   fs::create_directories(dir / "frames");
-  const auto frames = sliding_frames(5, 0, 200, 100);
-  for (int i = 0; i < 5; ++i) cv::imwrite((dir / ("frames/f" + std::to_string(i) + ".png")).string(), frames[i]);
+  for (size_t i = 0; i < frames.size(); ++i) {
+    cv::imwrite((dir / ("frames/f" + std::to_string(i) + ".png")).string(), frames[i]);
+  }
   PrepareOptions o;
   o.dataset = "video";
   o.input_dir = (dir / "frames").string();
   o.output_dir = (dir / "out").string();
+  o.progress = false;
+  o.video.fx = 150;
+  return o;
+}
+
+TEST(PrepareVideo, ImageFolderWithExplicitIntrinsics) {
+  TempDir dir;
+  PrepareOptions o = image_folder_video(dir.path(), sliding_frames(5, 0, 200, 100));
   o.height = 32;
   o.width = 64;
   o.seq_length = 5;
-  o.progress = false;
-  o.video.fx = 150;
   o.video.cx = 99;
   o.video.cy = 49;
   const auto s = prepare(o);
@@ -380,18 +388,11 @@ TEST(PrepareVideo, ImageFolderWithExplicitIntrinsics) {
 // A video's snippets at --stride 2: frames t - 2, t, t + 2 of those --every keeps.
 TEST(PrepareVideo, StrideSpacesTheSnippetsFrames) {
   TempDir dir;
-  fs::create_directories(dir / "frames");
   const auto frames = sliding_frames(6, 0, 200, 100);
-  for (int i = 0; i < 6; ++i) cv::imwrite((dir / ("frames/f" + std::to_string(i) + ".png")).string(), frames[i]);
-  PrepareOptions o;
-  o.dataset = "video";
-  o.input_dir = (dir / "frames").string();
-  o.output_dir = (dir / "out").string();
+  PrepareOptions o = image_folder_video(dir.path(), frames);
   o.height = 64;
   o.width = 128;
   o.stride = 2;
-  o.progress = false;
-  o.video.fx = 150;
   const auto s = prepare(o);
   EXPECT_EQ(s.snippets_written, 2);  // targets 2 and 3
   EXPECT_TRUE(fs::exists(dir / "out/frames/000003.jpg"));
