@@ -118,6 +118,7 @@ void visit(Config& c, Visitor& v) {
     v.field("train_files", c.eval.train_files);
     v.field("odometry_dir", c.eval.odometry_dir);
     v.field("sequence", c.eval.sequence);
+    v.field("training_weights", c.eval.training_weights);
   });
 }
 
@@ -367,6 +368,8 @@ void Config::validate(const std::string& o) const {
     require(!eval.test_files.empty() || !eval.odometry_dir.empty(), o, "eval.every", eval.every,
             "expected eval.test_files (depth) or eval.odometry_dir (pose) to evaluate");
   }
+  require(!eval.training_weights || optim.ema_decay > 0, o, "eval.training_weights", "true",
+          "expected optim.ema_decay > 0 (without an average the curve already scores the training weights)");
   require(eval.test_files.empty() || !eval.kitti_dir.empty(), o, "eval.kitti_dir", "''",
           "expected the KITTI raw root of eval.test_files");
   require(eval.train_files.empty() || !eval.test_files.empty(), o, "eval.train_files", eval.train_files,

@@ -112,6 +112,10 @@ struct HeldOutConfig {
   std::string train_files;         // depth: frames whose mean ground-truth depth is the baseline ("": none)
   std::string odometry_dir;        // pose: a KITTI odometry root (sequences/, poses/); "": no pose curve
   std::string sequence = "09";     // pose: the sequence, data.seq_length-frame snippets
+  // With optim.ema_decay: also score the weights training steps (the raw,
+  // unaveraged ones) into heldout_training_weights.csv, so one run gives the
+  // curve with and without the average.
+  bool training_weights = false;
 };
 
 struct Config {

@@ -54,6 +54,7 @@ HeldOutPoint evaluate_held_out(Trainer& t, HeldOutBaselines& baselines) {
 namespace {
 
 constexpr const char* kHeader = "step,abs_rel,sq_rel,rmse,rmse_log,a1,a2,a3,ate,ate_std,negative_scale_snippets,depth_range\n";
+constexpr const char* kTrainingWeightsCsv = "heldout_training_weights.csv";
 
 }  // namespace
 
@@ -79,9 +80,13 @@ std::vector<LearningCurvePoint> read_learning_curve(const std::filesystem::path&
 }
 
 void HeldOutHook::before_train(Trainer& t) {
-  if (t.config().eval.every <= 0) return;
-  const fs::path csv = fs::path(t.config().train.out_dir) / "heldout.csv";
-  if (write_files_) truncate_log(csv, t.step());
+  const auto& c = t.config();
+  if (c.eval.every <= 0) return;
+  const fs::path dir = c.train.out_dir;
+  if (write_files_) {
+    truncate_log((dir / "heldout.csv").string(), t.step());
+    if (c.eval.training_weights) truncate_log((dir / kTrainingWeightsCsv).string(), t.step());
+  }
   if (t.step() == 0) run(t);  // the curve starts at the untrained networks
 }
 
@@ -91,46 +96,72 @@ void HeldOutHook::after_step(Trainer& t, const StepResult& r, const Batch&) {
   run(t);
 }
 
-void HeldOutHook::run(Trainer& t) {
-  const auto t0 = std::chrono::steady_clock::now();
-  t.with_averaged_weights([&] { latest_ = evaluate_held_out(t, baselines_); });
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const auto& d = latest_.depth;
-  std::string line = "step " + std::to_string(latest_.step) + ": held-out";
+namespace {
+
+std::string describe(const HeldOutPoint& p, const HeldOutBaselines* baselines) {
+  std::string line;
   char b[512];
-  if (latest_.has_depth) {
-    std::snprintf(b, sizeof(b), " depth abs_rel %.4f a1 %.3f range %.2f", d.abs_rel, d.a1, d.range);
+  if (p.has_depth) {
+    std::snprintf(b, sizeof(b), " depth abs_rel %.4f a1 %.3f range %.2f", p.depth.abs_rel, p.depth.a1, p.depth.range);
     line += b;
-    if (baselines_.has_depth) {
-      std::snprintf(b, sizeof(b), " (mean depth %.4f / %.3f)", baselines_.mean_depth.abs_rel, baselines_.mean_depth.a1);
+    if (baselines && baselines->has_depth) {
+      std::snprintf(b, sizeof(b), " (mean depth %.4f / %.3f)", baselines->mean_depth.abs_rel,
+                    baselines->mean_depth.a1);
       line += b;
     }
   }
-  if (latest_.has_pose) {
-    std::snprintf(b, sizeof(b), "%s pose ATE %.4f (mean odometry %.4f)", latest_.has_depth ? "," : "", latest_.ate.mean,
-                  baselines_.mean_odometry.mean);
+  if (p.has_pose) {
+    std::snprintf(b, sizeof(b), "%s pose ATE %.4f", p.has_depth ? "," : "", p.ate.mean);
     line += b;
-    if (latest_.negative_scale > 0) line += ", " + std::to_string(latest_.negative_scale) + " snippets backwards";
+    if (baselines) {
+      std::snprintf(b, sizeof(b), " (mean odometry %.4f)", baselines->mean_odometry.mean);
+      line += b;
+    }
+    if (p.negative_scale > 0) line += ", " + std::to_string(p.negative_scale) + " snippets backwards";
   }
-  std::snprintf(b, sizeof(b), " [%.1f s]", seconds);
-  spdlog::info("{}{}", line, b);
-  if (!write_files_) return;
-  const fs::path dir = t.config().train.out_dir;
-  const fs::path csv = dir / "heldout.csv";
+  return line;
+}
+
+// One row of a heldout.csv (kHeader's columns), appended.
+void append_row(const fs::path& csv, const HeldOutPoint& p) {
   const bool fresh = !fs::exists(csv) || fs::file_size(csv) == 0;
   std::ofstream out(csv, std::ios::app);
   if (fresh) out << kHeader;
+  char b[64];
   auto num = [&](bool has, double v) -> std::string {
     if (!has) return "";
     std::snprintf(b, sizeof(b), "%.6g", v);
     return b;
   };
-  const bool hd = latest_.has_depth, hp = latest_.has_pose;
-  out << latest_.step << "," << num(hd, d.abs_rel) << "," << num(hd, d.sq_rel) << "," << num(hd, d.rmse) << ","
+  const auto& d = p.depth;
+  const bool hd = p.has_depth, hp = p.has_pose;
+  out << p.step << "," << num(hd, d.abs_rel) << "," << num(hd, d.sq_rel) << "," << num(hd, d.rmse) << ","
       << num(hd, d.rmse_log) << "," << num(hd, d.a1) << "," << num(hd, d.a2) << "," << num(hd, d.a3) << ","
-      << num(hp, latest_.ate.mean) << "," << num(hp, latest_.ate.std) << ","
-      << (hp ? std::to_string(latest_.negative_scale) : std::string()) << "," << num(hd, d.range) << "\n";
+      << num(hp, p.ate.mean) << "," << num(hp, p.ate.std) << ","
+      << (hp ? std::to_string(p.negative_scale) : std::string()) << "," << num(hd, d.range) << "\n";
   out.close();
+  if (!out) spdlog::warn("{}: the held-out row of step {} was not written; training goes on", csv.string(), p.step);
+}
+
+}  // namespace
+
+void HeldOutHook::run(Trainer& t) {
+  const auto t0 = std::chrono::steady_clock::now();
+  t.with_averaged_weights([&] { latest_ = evaluate_held_out(t, baselines_); });
+  // Outside with_averaged_weights the networks hold the weights training steps.
+  const bool raw = t.config().eval.training_weights && t.config().optim.ema_decay > 0;
+  HeldOutPoint training;
+  if (raw) training = evaluate_held_out(t, baselines_);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  char b[64];
+  std::snprintf(b, sizeof(b), " [%.1f s]", seconds);
+  spdlog::info("step {}: held-out{}{}", latest_.step, describe(latest_, &baselines_), b);
+  if (raw) spdlog::info("step {}: held-out, the training weights:{}", training.step, describe(training, nullptr));
+  if (!write_files_) return;
+  const fs::path dir = t.config().train.out_dir;
+  const fs::path csv = dir / "heldout.csv";
+  append_row(csv, latest_);
+  if (raw) append_row(dir / kTrainingWeightsCsv, training);
   nlohmann::json j;
   const auto& m = baselines_.mean_depth;
   if (baselines_.has_depth) {

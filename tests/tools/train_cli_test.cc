@@ -299,6 +299,58 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
     EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
 }
 
+// eval.training_weights: a run that averages its weights also scores the
+// weights it trains, and that curve is the curve of the same run without the
+// average (training steps the same raw weights either way).
+TEST(TrainCli, HeldOutCurveOfTheTrainingWeightsIsTheSameRunWithoutAveraging) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 8, 3, 32, 104);
+  ASSERT_EQ(run_cli("synth --out " + (dir / "raw").string() +
+                    " --frames 8 --width 208 --height 64 --cameras 2 --drive 7 --trajectory drive --seed 3")
+                .exit_code,
+            0);
+  std::ofstream(dir / "test.txt") << "2011_09_26/2011_09_26_drive_0007_sync/image_02/data/0000000002.png\n"
+                                     "2011_09_26/2011_09_26_drive_0007_sync/image_02/data/0000000005.png\n";
+  const auto cfg = write_config(
+      dir, "data: {root: " + (dir / "data").string() + ", height: 32, width: 104, num_workers: 0}\n"
+           "model: {width_mult: 0.25}\noptim: {batch_size: 2, lr: 1e-3}\n"
+           "train: {steps: 6, device: cpu, log_every: 2, checkpoint_every: 6, val_every: 0, image_every: 0}\n"
+           "eval: {every: 2, kitti_dir: " + (dir / "raw").string() + ", test_files: " + (dir / "test.txt").string() +
+           "}\n");
+  const auto plain = run_cli("train --config " + cfg + " --out " + (dir / "plain").string() + " --no-progress");
+  ASSERT_EQ(plain.exit_code, 0) << plain.output;
+  const auto averaged = run_cli("train --config " + cfg + " --out " + (dir / "avg").string() +
+                                " --no-progress --set optim.ema_decay=0.5 --set eval.training_weights=true");
+  ASSERT_EQ(averaged.exit_code, 0) << averaged.output;
+  EXPECT_NE(averaged.output.find("step 6: held-out, the training weights: depth abs_rel"), std::string::npos)
+      << averaged.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "plain" / "heldout_training_weights.csv"));
+
+  const auto reference = csv_rows(dir / "plain" / "heldout.csv");
+  const auto average = csv_rows(dir / "avg" / "heldout.csv");
+  const auto training = csv_rows(dir / "avg" / "heldout_training_weights.csv");
+  ASSERT_EQ(reference.size(), 5u);  // header, steps 0, 2, 4, 6
+  ASSERT_EQ(training.size(), reference.size());
+  ASSERT_EQ(average.size(), reference.size());
+  EXPECT_EQ(training[0], reference[0]);
+  bool differs = false;
+  for (size_t i = 1; i < reference.size(); ++i) {
+    EXPECT_EQ(training[i][0], reference[i][0]);
+    for (size_t col : {1, 5, 11}) {  // abs_rel, a1, depth_range
+      EXPECT_NEAR(std::stod(training[i][col]), std::stod(reference[i][col]), 1e-5) << "row " << i << " col " << col;
+    }
+    differs = differs || std::abs(std::stod(average[i][1]) - std::stod(reference[i][1])) > 1e-4;
+  }
+  EXPECT_TRUE(differs) << "the averaged curve is the training weights' curve: the average was not scored";
+
+  // Without an average there are no other weights to score.
+  const auto refused = run_cli("train --config " + cfg + " --out " + (dir / "bad").string() +
+                               " --set eval.training_weights=true");
+  EXPECT_EQ(refused.exit_code, 1);
+  EXPECT_NE(refused.output.find("key 'eval.training_weights': expected optim.ema_decay > 0"), std::string::npos)
+      << refused.output;
+}
+
 TEST(TrainCli, BadConfigsGiveOneLineErrorsWithTheKeyPath) {
   TempDir dir;
   const auto cfg = write_config(dir, "optim:\n  lr: 1e-4\n  learning_rate: 2\n");
