@@ -127,13 +127,17 @@ void draw_trajectory(const std::vector<Eigen::Matrix4d>& gt, const std::vector<E
 namespace {
 
 // One panel of a learning curve: y against step, a dashed horizontal line for the baseline.
+// `steps2` / `ys2` (may be empty): a second curve of the same quantity, drawn thin in kSecondCurve.
 void curve_panel(cv::Mat& img, cv::Rect box, const std::vector<double>& steps, const std::vector<double>& ys,
-                 double baseline, const std::string& title, const std::string& baseline_name) {
+                 double baseline, const std::string& title, const std::string& baseline_name,
+                 const std::vector<double>& steps2, const std::vector<double>& ys2, const std::string& name2) {
   const cv::Scalar ink(60, 60, 60), ours(200, 60, 20), base(0, 0, 200);
   double y0 = 0, y1 = baseline > 0 ? baseline : 0;
   for (double y : ys) y1 = std::max(y1, y);
+  for (double y : ys2) y1 = std::max(y1, y);
   y1 = y1 > 0 ? y1 * 1.15 : 1;
-  const double s1 = steps.empty() ? 1 : std::max(1.0, steps.back());
+  double s1 = steps.empty() ? 1 : std::max(1.0, steps.back());
+  if (!steps2.empty()) s1 = std::max(s1, steps2.back());
   auto px = [&](double s, double y) {
     return cv::Point(box.x + static_cast<int>(s / s1 * box.width),
                      box.y + box.height - static_cast<int>((y - y0) / (y1 - y0) * box.height));
@@ -161,17 +165,30 @@ void curve_panel(cv::Mat& img, cv::Rect box, const std::vector<double>& steps, c
   }
   for (size_t i = 1; i < ys.size(); ++i) cv::line(img, px(steps[i - 1], ys[i - 1]), px(steps[i], ys[i]), ours, 2, cv::LINE_AA);
   for (size_t i = 0; i < ys.size(); ++i) cv::circle(img, px(steps[i], ys[i]), 3, ours, cv::FILLED, cv::LINE_AA);
+  if (!ys2.empty()) {  // on top: a thin line over the thick one where the two agree
+    cv::putText(img, name2, cv::Point(box.x + 200, box.y - 10), cv::FONT_HERSHEY_SIMPLEX, 0.45, kSecondCurve, 1,
+                cv::LINE_AA);
+    for (size_t i = 1; i < ys2.size(); ++i) {
+      cv::line(img, px(steps2[i - 1], ys2[i - 1]), px(steps2[i], ys2[i]), kSecondCurve, 1, cv::LINE_8);
+    }
+  }
 }
 
 }  // namespace
 
 void draw_learning_curve(const std::vector<LearningCurvePoint>& points, double depth_baseline, double pose_baseline,
-                         const std::string& path, const std::string& title, int pose_frames) {
-  std::vector<double> ds, dy, ps, py;
+                         const std::string& path, const std::string& title, int pose_frames,
+                         const std::vector<LearningCurvePoint>& training_weights) {
+  std::vector<double> ds, dy, ps, py, ds2, dy2, ps2, py2;
   for (const auto& p : points) {
     if (p.abs_rel >= 0) ds.push_back(static_cast<double>(p.step)), dy.push_back(p.abs_rel);
     if (p.ate >= 0) ps.push_back(static_cast<double>(p.step)), py.push_back(p.ate);
   }
+  for (const auto& p : training_weights) {
+    if (p.abs_rel >= 0) ds2.push_back(static_cast<double>(p.step)), dy2.push_back(p.abs_rel);
+    if (p.ate >= 0) ps2.push_back(static_cast<double>(p.step)), py2.push_back(p.ate);
+  }
+  const std::string name2 = "training weights";
   const bool two = !dy.empty() && !py.empty();
   const int pw = 420, ph = 260, left = 70, top = 80;
   cv::Mat img(top + ph + 60, left + (two ? 2 : 1) * (pw + left) , CV_8UC3, cv::Scalar(255, 255, 255));
@@ -179,12 +196,13 @@ void draw_learning_curve(const std::vector<LearningCurvePoint>& points, double d
               cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(30, 30, 30), 1, cv::LINE_AA);
   int x = left;
   if (!dy.empty()) {
-    curve_panel(img, cv::Rect(x, top, pw, ph), ds, dy, depth_baseline, "depth abs_rel (ours)", "mean depth");
+    curve_panel(img, cv::Rect(x, top, pw, ph), ds, dy, depth_baseline, "depth abs_rel (ours)", "mean depth", ds2, dy2,
+                name2);
     x += pw + left;
   }
   if (!py.empty()) {
     curve_panel(img, cv::Rect(x, top, pw, ph), ps, py, pose_baseline,
-                "pose " + std::to_string(pose_frames) + "-frame ATE (ours)", "mean odometry");
+                "pose " + std::to_string(pose_frames) + "-frame ATE (ours)", "mean odometry", ps2, py2, name2);
   }
   write_image(path, img);
 }

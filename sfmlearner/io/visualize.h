@@ -38,7 +38,11 @@ struct LearningCurvePoint {
 };
 // Held-out depth abs_rel and pose ATE (over snippets of pose_frames frames)
 // against steps, each baseline (> 0) a dashed line, written as a PNG.
+// `training_weights` (eval.training_weights: the raw weights of an averaged
+// run), where given, is drawn as a thin line in kSecondCurve beside `points`.
+inline const cv::Scalar kSecondCurve(0, 150, 240);  // BGR: orange
 void draw_learning_curve(const std::vector<LearningCurvePoint>& points, double depth_baseline, double pose_baseline,
-                         const std::string& path, const std::string& title = "", int pose_frames = 5);
+                         const std::string& path, const std::string& title = "", int pose_frames = 5,
+                         const std::vector<LearningCurvePoint>& training_weights = {});
 
 }  // namespace sfm

@@ -171,7 +171,7 @@ void HeldOutHook::run(Trainer& t) {
     j["mean_odometry"] = {{"ate_mean", baselines_.mean_odometry.mean}, {"ate_std", baselines_.mean_odometry.std}};
   }
   write_file_atomic((dir / "heldout_baselines.json").string(), j.dump(2) + "\n");
-  // The picture is drawn from heldout.csv, so a failure to draw it costs
+  // The picture is drawn from heldout.csv (and the training weights' csv), so a failure to draw it costs
   // nothing that is not on disk already: warn and train on (the step's
   // checkpoint comes after this hook).
   fs::path name = dir.lexically_normal();
@@ -182,7 +182,8 @@ void HeldOutHook::run(Trainer& t) {
                         baselines_.has_pose ? baselines_.mean_odometry.mean : 0, picture.string(),
                         "held-out learning curve, " + name.filename().string() + ", step " +
                             std::to_string(latest_.step),
-                        static_cast<int>(t.config().data.seq_length));
+                        static_cast<int>(t.config().data.seq_length),
+                        raw ? read_learning_curve(dir / kTrainingWeightsCsv) : std::vector<LearningCurvePoint>{});
   } catch (const std::exception& e) {
     spdlog::warn("{}: the learning curve was not drawn ({}); training goes on", picture.string(), e.what());
   }

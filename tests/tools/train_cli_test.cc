@@ -1,6 +1,7 @@
 // `sfmlearner train` through the command line, as a user runs it.
 #include <gtest/gtest.h>
 
+#include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include <algorithm>
@@ -11,6 +12,7 @@
 #include "sfmlearner/core/checkpoint.h"
 #include "sfmlearner/core/text_io.h"
 #include "sfmlearner/data/dataset.h"
+#include "sfmlearner/io/visualize.h"
 #include "sfmlearner/train/heldout.h"
 #include "sfmlearner/train/trainer.h"
 #include "tests/synthetic_snippets.h"
@@ -342,6 +344,16 @@ TEST(TrainCli, HeldOutCurveOfTheTrainingWeightsIsTheSameRunWithoutAveraging) {
     differs = differs || std::abs(std::stod(average[i][1]) - std::stod(reference[i][1])) > 1e-4;
   }
   EXPECT_TRUE(differs) << "the averaged curve is the training weights' curve: the average was not scored";
+  // The picture draws the training weights' curve beside the average's, in its own colour.
+  auto second_curve_pixels = [](const std::filesystem::path& png) {
+    const cv::Mat img = cv::imread(png.string(), cv::IMREAD_COLOR);
+    EXPECT_FALSE(img.empty()) << png;
+    cv::Mat mask;
+    cv::inRange(img, sfm::kSecondCurve, sfm::kSecondCurve, mask);
+    return cv::countNonZero(mask);
+  };
+  EXPECT_GT(second_curve_pixels(dir / "avg" / "learning_curve.png"), 100);
+  EXPECT_EQ(second_curve_pixels(dir / "plain" / "learning_curve.png"), 0);
 
   // Without an average there are no other weights to score.
   const auto refused = run_cli("train --config " + cfg + " --out " + (dir / "bad").string() +
