@@ -33,12 +33,9 @@ nn::Sequential upconv_relu(int64_t in, int64_t out, int64_t kernel, bool batch_n
   return seq;
 }
 
-torch::Tensor conv_transpose_subpixel(const torch::Tensor& x, const torch::Tensor& weight,
-                                      const torch::Tensor& bias) {
-  TORCH_CHECK(x.dim() == 4 && weight.dim() == 4 && x.size(1) == weight.size(0) && weight.size(2) == weight.size(3) &&
-                  weight.size(2) % 2 == 1,
-              "conv_transpose_subpixel: x [B,Cin,h,w] and an odd square weight [Cin,Cout,k,k], got ", x.sizes(),
-              " and ", weight.sizes());
+SubpixelForm subpixel_form(const torch::Tensor& weight, const torch::Tensor& bias) {
+  TORCH_CHECK(weight.dim() == 4 && weight.size(2) == weight.size(3) && weight.size(2) % 2 == 1,
+              "subpixel_form: expected an odd square weight [Cin,Cout,k,k], got ", weight.sizes());
   const int64_t cin = weight.size(0), cout = weight.size(1), k = weight.size(2), p = (k - 1) / 2;
   // Output 2m + a takes input m + t with kernel tap a + p - 2t, for every t
   // that gives a tap in [0, k).
@@ -56,14 +53,27 @@ torch::Tensor conv_transpose_subpixel(const torch::Tensor& x, const torch::Tenso
     for (int64_t tap = (a + p) % 2; tap < k; tap += 2) taps[a * d + (a + p - tap) / 2 - tmin] = tap;
   }
   const auto index = torch::tensor(taps, torch::dtype(torch::kLong)).to(weight.device());
-  const auto kernel = torch::constant_pad_nd(weight, {0, 1, 0, 1})
+  SubpixelForm f;
+  f.kernel = torch::constant_pad_nd(weight, {0, 1, 0, 1})
                           .index_select(2, index)
                           .index_select(3, index)
                           .view({cin, cout, 2, d, 2, d})
                           .permute({1, 2, 4, 0, 3, 5})
                           .reshape({4 * cout, cin, d, d});
-  const auto padded = torch::constant_pad_nd(x, {-tmin, tmax, -tmin, tmax});
-  const auto y = torch::conv2d(padded, kernel, bias.defined() ? bias.repeat_interleave(4) : torch::Tensor());
+  if (bias.defined()) f.bias = bias.repeat_interleave(4);
+  f.pad_before = -tmin;
+  f.pad_after = tmax;
+  return f;
+}
+
+torch::Tensor conv_transpose_subpixel(const torch::Tensor& x, const torch::Tensor& weight,
+                                      const torch::Tensor& bias) {
+  TORCH_CHECK(x.dim() == 4 && weight.dim() == 4 && x.size(1) == weight.size(0),
+              "conv_transpose_subpixel: x [B,Cin,h,w] and a weight [Cin,Cout,k,k], got ", x.sizes(), " and ",
+              weight.sizes());
+  const auto f = subpixel_form(weight, bias);
+  const int64_t a = f.pad_before, b = f.pad_after;
+  const auto y = torch::conv2d(torch::constant_pad_nd(x, {a, b, a, b}), f.kernel, f.bias);
   return torch::pixel_shuffle(y, 2);
 }
 

@@ -34,6 +34,15 @@ torch::nn::Sequential upconv_relu(int64_t in, int64_t out, int64_t kernel, bool 
 torch::Tensor conv_transpose_subpixel(const torch::Tensor& x, const torch::Tensor& weight,
                                       const torch::Tensor& bias);
 
+// conv_transpose_subpixel's pieces: y = pixel_shuffle(conv2d(constant_pad_nd(x,
+// {pad_before, pad_after, pad_before, pad_after}), kernel, bias), 2).
+struct SubpixelForm {
+  torch::Tensor kernel;  // [4 Cout, Cin, d, d]
+  torch::Tensor bias;    // [4 Cout], or undefined
+  int64_t pad_before = 0, pad_after = 0;
+};
+SubpixelForm subpixel_form(const torch::Tensor& weight, const torch::Tensor& bias);
+
 // An upconv_relu block on x. On the CPU, where the map is at least
 // kSubpixelMinArea pixels, its transposed convolution runs as
 // conv_transpose_subpixel (faster there; on the smallest maps the kernel's

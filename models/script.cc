@@ -34,7 +34,9 @@ std::string pads(const Padding& p, const std::string& name) {
 // Writes TorchScript statements over weights it registers on the module.
 class Emitter {
  public:
-  explicit Emitter(torch::jit::Module& module) : m_(module) {}
+  // subpixel: write upconv_relu's transposed convolutions in their sub-pixel
+  // form (models/blocks.h), the kernel rearranged once here.
+  explicit Emitter(torch::jit::Module& module, bool subpixel = false) : m_(module), subpixel_(subpixel) {}
 
   // `out = layer(in)` for a Conv2d, ConvTranspose2d, BatchNorm2d or ReLU, or a
   // Sequential of them; `name` is the eager module's name (dots allowed).
@@ -53,7 +55,13 @@ class Emitter {
       line(out + " = torch.conv2d(" + in + ", " + param(id + "_weight", c->weight) + ", " + param(id + "_bias", c->bias) +
            ", " + ints(o.stride()) + ", " + pads(o.padding(), name) + ", " + ints(o.dilation()) + ", " + std::to_string(o.groups()) +
            ")");
-    } else if (auto* d = mod->as<nn::ConvTranspose2d>()) {
+    } else if (auto* d = mod->as<nn::ConvTranspose2d>(); d && subpixel_ && is_upconv(*d)) {
+      const auto f = subpixel_form(d->weight.detach(), d->options.bias() ? d->bias.detach() : torch::Tensor());
+      const std::string a = std::to_string(f.pad_before), b = std::to_string(f.pad_after);
+      line(out + " = torch.pixel_shuffle(torch.conv2d(torch.constant_pad_nd(" + in + ", [" + a + ", " + b + ", " + a +
+           ", " + b + "], 0.0), " + param(id + "_subpixel_weight", f.kernel) + ", " +
+           param(id + "_subpixel_bias", f.bias) + ", [1, 1], [0, 0], [1, 1], 1), 2)");
+    } else if (d) {
       const auto& o = d->options;
       line(out + " = torch.conv_transpose2d(" + in + ", " + param(id + "_weight", d->weight) + ", " +
            param(id + "_bias", d->bias) + ", " + ints(o.stride()) + ", " + pads(o.padding(), name) + ", " +
@@ -87,7 +95,18 @@ class Emitter {
     return "self." + id;
   }
 
+  // upconv_relu's transposed convolution: odd k, stride 2, padding (k - 1) / 2, output padding 1.
+  static bool is_upconv(const nn::ConvTranspose2dImpl& d) {
+    const auto& o = d.options;
+    const auto* pad = c10::get_if<torch::ExpandingArray<2>>(&o.padding());
+    const int64_t k = (*o.kernel_size())[0];
+    return pad && k == (*o.kernel_size())[1] && k % 2 == 1 && (**pad)[0] == k / 2 && (**pad)[1] == k / 2 &&
+           (*o.stride())[0] == 2 && (*o.stride())[1] == 2 && (*o.output_padding())[0] == 1 &&
+           (*o.output_padding())[1] == 1 && (*o.dilation())[0] == 1 && (*o.dilation())[1] == 1 && o.groups() == 1;
+  }
+
   torch::jit::Module& m_;
+  bool subpixel_ = false;
   std::string code_;
 };
 
@@ -112,10 +131,12 @@ std::shared_ptr<nn::Module> child(nn::Module& m, const std::string& name) { retu
 
 }  // namespace
 
-torch::jit::Module script_dispnet(DispNet& net) {
+namespace {
+
+torch::jit::Module script_dispnet(DispNet& net, bool subpixel) {
   torch::NoGradGuard no_grad;
   torch::jit::Module m("sfmlearner.DispNet");
-  Emitter e(m);
+  Emitter e(m, subpixel);
   e.raw(align_method(net->options.align));
   e.raw("def forward(self, image):\n");
   e.line("s0 = image");
@@ -150,6 +171,15 @@ torch::jit::Module script_dispnet(DispNet& net) {
   m.define(e.code());
   m.eval();
   return m;
+}
+
+}  // namespace
+
+torch::jit::Module script_dispnet(DispNet& net) { return script_dispnet(net, false); }
+
+torch::jit::Module optimized_dispnet(DispNet& net) {
+  auto frozen = torch::jit::freeze(script_dispnet(net, true));
+  return torch::jit::optimize_for_inference(frozen);
 }
 
 torch::jit::Module script_posexpnet(PoseExpNet& net) {

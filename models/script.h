@@ -20,6 +20,12 @@ namespace sfm::models {
 // The weights are copied (on the CPU); the module is in eval mode.
 torch::jit::Module script_dispnet(DispNet& net);
 
+// script_dispnet frozen for inference (weights as constants) and, on the CPU,
+// passed through LibTorch's optimize_for_inference (oneDNN's prepacked
+// convolutions): the same function, faster at a fixed set of weights. The
+// module no longer follows later changes to `net`'s weights.
+torch::jit::Module optimized_dispnet(DispNet& net);
+
 // forward(target [B,3,H,W], sources [B,3N,H,W]) -> pose [B,N,6];
 // with explainability also explainability(target, sources) -> mask [B,N,H,W]
 // (the finest scale's probability that each pixel is explained).

@@ -20,6 +20,9 @@ void add_bench_command(CLI::App& app) {
       cmd->add_option("--seq-length", o->seq_length, "Snippet length (3 or 5)")->capture_default_str(),
       cmd->add_option("--width-mult", o->width_mult, "Network width multiplier")->capture_default_str()};
   cmd->add_option("--steps", o->steps, "Timed training steps (median)")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--inference-runs", o->inference_runs, "Timed depth and pose inferences (median)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--data", o->data_root, "Prepared snippets: also measure the loader");
   cmd->add_option("--loader-workers", o->loader_workers, "Loader threads")->capture_default_str();
   setting.push_back(

@@ -1,6 +1,7 @@
 #include "sfmlearner/deploy/predictor.h"
 
 #include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
 
 #include <filesystem>
 #include <functional>
@@ -11,6 +12,7 @@
 #include "sfmlearner/core/config.h"
 #include "sfmlearner/core/error.h"
 #include "sfmlearner/deploy/export.h"
+#include "models/script.h"
 
 namespace sfm {
 
@@ -56,6 +58,24 @@ TrainedNetworks load_trained(const std::string& path, torch::Device device) {
                "(truncated or corrupt?)");
   }
 }
+
+// On the CPU, the depth network runs frozen (its weights as constants) through
+// LibTorch's optimize_for_inference: oneDNN convolutions with their weights
+// reordered once instead of at every call. For a checkpoint the transposed
+// convolutions go in their sub-pixel form too (models/script.h); an exported
+// model keeps the graph it was written with. The same disparities to float
+// rounding (tests/models: Script.OptimizedDispNet...); where a LibTorch build
+// cannot optimise, the plain module runs.
+std::function<torch::Tensor(const torch::Tensor&)> frozen_for_cpu(const std::function<torch::jit::Module()>& make,
+                                                                  const std::string& path) {
+  try {
+    auto m = make();
+    return [m](const torch::Tensor& x) mutable { return m.forward({x}).toTensor(); };
+  } catch (const c10::Error& e) {
+    spdlog::debug("{}: the depth network runs unoptimised ({})", path, e.what_without_backtrace());
+    return nullptr;
+  }
+}
 }  // namespace
 
 struct DepthPredictor::Impl {
@@ -71,13 +91,26 @@ DepthPredictor::DepthPredictor(const std::string& path, torch::Device device) : 
     if (m.kind != "depth") fail(path, "expected a depth model, got a " + m.kind + " model");
     impl_->height = m.height;
     impl_->width = m.width;
-    impl_->disparity = [module = m.module](const torch::Tensor& x) mutable { return module.forward({x}).toTensor(); };
+    if (device.is_cpu()) {
+      impl_->disparity = frozen_for_cpu(
+          [&] {
+            auto frozen = torch::jit::freeze(m.module);
+            return torch::jit::optimize_for_inference(frozen);
+          },
+          path);
+    }
+    if (!impl_->disparity) {
+      impl_->disparity = [module = m.module](const torch::Tensor& x) mutable { return module.forward({x}).toTensor(); };
+    }
     return;
   }
   TrainedNetworks t = load_trained(path, device);
   impl_->height = t.config.data.height;
   impl_->width = t.config.data.width;
-  impl_->disparity = [net = t.disp](const torch::Tensor& x) mutable { return net->forward(x).disparities[0]; };
+  if (device.is_cpu()) impl_->disparity = frozen_for_cpu([&] { return models::optimized_dispnet(t.disp); }, path);
+  if (!impl_->disparity) {
+    impl_->disparity = [net = t.disp](const torch::Tensor& x) mutable { return net->forward(x).disparities[0]; };
+  }
 }
 DepthPredictor::DepthPredictor(models::DispNet net, int64_t height, int64_t width, torch::Device device)
     : impl_(std::make_unique<Impl>()) {

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "models/blocks.h"
+#include "models/script.h"
 #include "sfmlearner/core/config.h"
 #include "sfmlearner/data/dataset.h"
 #include "sfmlearner/train/trainer.h"
@@ -200,16 +201,22 @@ BenchResult run_bench(const BenchOptions& given) {
     pose->eval();
     const auto x = batch.target.narrow(0, 0, 1);
     const auto s = batch.sources.narrow(0, 0, 1).reshape({1, 3 * n, o.height, o.width});
-    for (int i = 0; i < 3; ++i) disp->forward(x), pose->forward(x, s);
-    std::vector<double> d, p;
-    for (int i = 0; i < o.inference_runs; ++i) {
+    auto fast = models::optimized_dispnet(disp);
+    auto fast_forward = [&] { return fast.forward({x}); };
+    for (int i = 0; i < 3; ++i) disp->forward(x), pose->forward(x, s), fast_forward();
+    std::vector<double> d, p, f;
+    for (int i = 0; i < o.inference_runs; ++i) {  // alternated, so that the machine's noise hits all three alike
       double t0 = now();
       disp->forward(x);
       d.push_back(now() - t0);
       t0 = now();
+      fast_forward();
+      f.push_back(now() - t0);
+      t0 = now();
       pose->forward(x, s);
       p.push_back(now() - t0);
     }
+    r.depth_optimized_ms = 1000 * median(f);
     if (o.profile) {
       r.depth_profile = profile_ops([&] { disp->forward(x); }, r.depth_profile_total_ms);
       if (static_cast<int>(r.depth_profile.size()) > o.profile_top) r.depth_profile.resize(o.profile_top);
@@ -268,6 +275,7 @@ std::vector<Measure> measures(const BenchResult& r) {
       {"step_gflop", "step's convolutions (both networks, forward + backward)", "%.2f GFLOP", r.step_gflop},
       {"step_gflops_achieved", "", "%.1f GFLOP/s achieved", r.step_gflops},
       {"depth_forward_ms", "depth inference, batch 1", "%.1f ms", r.depth_ms},
+      {"depth_forward_optimized_ms", "", "%.1f ms frozen and optimized (DepthPredictor on the CPU)", r.depth_optimized_ms},
       {"pose_forward_ms", "pose inference, one snippet", "%.1f ms", r.pose_ms},
       {"loader_snippets_per_s", "loader", "%.0f snippets/s", r.loader_snippets_per_s},
       {"peak_rss_mb", "peak resident memory", "%.0f MB", r.peak_rss_mb},

@@ -32,6 +32,7 @@ struct ProfiledOp {
 struct BenchResult {
   double train_step_s = 0;
   double depth_ms = 0;
+  double depth_optimized_ms = 0;     // the same through models::optimized_dispnet (what DepthPredictor runs on the CPU)
   double pose_ms = 0;
   double loader_snippets_per_s = 0;  // 0 when no data
   double peak_rss_mb = 0;

@@ -236,6 +236,39 @@ TEST(Script, DispNetMatchesEagerAtAnySizeAndAfterSaving) {
   }
 }
 
+// What DepthPredictor runs on the CPU: frozen, the transposed convolutions in
+// their sub-pixel form, oneDNN's prepacked convolutions. The same disparities
+// as the eager network at the sizes inference uses and at odd ones.
+TEST(Script, OptimizedDispNetMatchesEagerAtAnySize) {
+  for (bool bn : {false, true}) {
+    for (Align align : {Align::Resize, Align::Crop}) {
+      DispNet net(DispNetOptions{0.25, bn, align});
+      randomise(net);
+      net->eval();
+      auto fast = optimized_dispnet(net);
+      auto plain = script_dispnet(net);
+      for (auto hw : {std::pair<int64_t, int64_t>{128, 416}, {70, 90}}) {
+        torch::NoGradGuard no_grad;
+        const auto x = torch::rand({1, 3, hw.first, hw.second}) * 2 - 1;
+        const auto eager = net->forward(x).disparities[0];
+        const auto jit = fast.forward({x}).toTensor();
+        ASSERT_EQ(jit.sizes(), eager.sizes());
+        EXPECT_FALSE(jit.is_mkldnn());
+        EXPECT_LT((jit - eager).abs().max().item<double>(), 1e-4) << "bn " << bn << " size " << hw.first;
+        EXPECT_GT(eager.std().item<double>(), 1e-3);
+      }
+      // Frozen: later changes to the network do not reach it.
+      {
+        torch::NoGradGuard no_grad;
+        for (auto& p : net->parameters()) p.mul_(0.5);
+        const auto x = torch::rand({1, 3, 64, 64}) * 2 - 1;
+        EXPECT_LT((fast.forward({x}).toTensor() - plain.forward({x}).toTensor()).abs().max().item<double>(), 1e-4);
+        EXPECT_GT((fast.forward({x}).toTensor() - net->forward(x).disparities[0]).abs().max().item<double>(), 1e-3);
+      }
+    }
+  }
+}
+
 TEST(Script, PoseExpNetMatchesEagerPoseAndMask) {
   for (bool bn : {false, true}) {
     PoseExpNetOptions o;
