@@ -275,7 +275,7 @@ std::vector<Measure> measures(const BenchResult& r) {
       {"step_gflop", "step's convolutions (both networks, forward + backward)", "%.2f GFLOP", r.step_gflop},
       {"step_gflops_achieved", "", "%.1f GFLOP/s achieved", r.step_gflops},
       {"depth_forward_ms", "depth inference, batch 1", "%.1f ms", r.depth_ms},
-      {"depth_forward_optimized_ms", "", "%.1f ms frozen and optimized (DepthPredictor on the CPU)", r.depth_optimized_ms},
+      {"depth_forward_optimized_ms", "", "%.1f ms frozen and optimised (as DepthPredictor runs it)", r.depth_optimized_ms},
       {"pose_forward_ms", "pose inference, one snippet", "%.1f ms", r.pose_ms},
       {"loader_snippets_per_s", "loader", "%.0f snippets/s", r.loader_snippets_per_s},
       {"peak_rss_mb", "peak resident memory", "%.0f MB", r.peak_rss_mb},

@@ -99,6 +99,52 @@ TEST(Trainer, ResumedRunIsBitwiseIdenticalToAnUninterruptedOne) {
   EXPECT_EQ(steps(dir / "straight" / "metrics.csv"), "step 1 2 4 6 7 ");
 }
 
+// On the CPU the convolutions' weights are channels-last (the faster
+// oneDNN path, BENCHMARKS.md), also after a checkpoint saved in the old NCHW
+// layout is loaded; and training that way computes what the NCHW layout does:
+// the same losses and, after steps, the same weights to float rounding.
+TEST(Trainer, ChannelsLastWeightsTrainAsNchwDoes) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 12, 3, 32, 64);
+  // Without automasking, whose noise comes from the global generator that the
+  // two trainers would share.
+  auto cfg = tiny_config(dir / "data", dir / "out", 3);
+  cfg.loss.automask = false;
+  const auto batch = first_batch(dir.path());
+  auto conv_weights = [](Trainer& t) {
+    std::vector<torch::Tensor> w;
+    for (auto& p : t.parameters())
+      if (p.dim() == 4) w.push_back(p);
+    return w;
+  };
+  Trainer fast(cfg, torch::kCPU), plain(cfg, torch::kCPU);
+  ASSERT_GT(conv_weights(fast).size(), 20u);
+  for (auto& w : conv_weights(fast)) {
+    EXPECT_TRUE(w.is_contiguous(torch::MemoryFormat::ChannelsLast));
+    if (w.size(2) * w.size(3) > 1) EXPECT_FALSE(w.is_contiguous()) << w.sizes();  // a 1 x 1 kernel is both
+  }
+  {
+    torch::NoGradGuard no_grad;
+    for (auto& w : conv_weights(plain)) w.set_data(w.contiguous());
+  }
+  for (int i = 0; i < 3; ++i) {
+    const double a = fast.train_step(batch).terms.total.item<double>();
+    const double b = plain.train_step(batch).terms.total.item<double>();
+    EXPECT_NEAR(a, b, 1e-5) << "step " << i;
+  }
+  const auto pf = fast.parameters(), pp = plain.parameters();
+  ASSERT_EQ(pf.size(), pp.size());
+  double worst = 0;
+  for (size_t i = 0; i < pf.size(); ++i) worst = std::max(worst, (pf[i] - pp[i]).abs().max().item<double>());
+  EXPECT_LT(worst, 1e-5);
+  EXPECT_TRUE(pp.front().is_contiguous());  // the comparison was of two layouts
+  // A checkpoint of NCHW weights loads channels-last.
+  plain.save_checkpoint((dir / "nchw.pt").string());
+  Trainer loaded(cfg, torch::kCPU);
+  loaded.load_checkpoint((dir / "nchw.pt").string());
+  for (auto& w : conv_weights(loaded)) EXPECT_TRUE(w.is_contiguous(torch::MemoryFormat::ChannelsLast));
+}
+
 TEST(Trainer, NanLossStopsNamingTheStepAndTermAndKeepsTheCheckpoint) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
@@ -300,6 +346,7 @@ TEST(Bench, TableAndJsonShowTheSameMeasures) {
   r.step_gflop = 2.5;
   r.step_gflops = 20.0;
   r.depth_ms = 3.26;
+  r.depth_optimized_ms = 2.41;
   r.pose_ms = 1.74;
   r.peak_rss_mb = 321;
   r.dispnet_gflop = 0.75;
@@ -312,11 +359,12 @@ TEST(Bench, TableAndJsonShowTheSameMeasures) {
   EXPECT_EQ(j["step_gflops_achieved"], 20.0);
   EXPECT_EQ(j["loader_snippets_per_s"], 0.0);
   EXPECT_EQ(j["threads"], 2);
-  EXPECT_EQ(j.size(), 12u);
+  EXPECT_EQ(j["depth_forward_optimized_ms"], 2.41);
+  EXPECT_EQ(j.size(), 13u);
   const auto table = r.table();
   for (const char* row : {"| training step (median) | 0.125 s |",
                           "| step's convolutions (both networks, forward + backward) | 2.50 GFLOP, 20.0 GFLOP/s achieved |",
-                          "| depth inference, batch 1 | 3.3 ms |", "| pose inference, one snippet | 1.7 ms |",
+                          "| depth inference, batch 1 | 3.3 ms, 2.4 ms frozen and optimised (as DepthPredictor runs it) |", "| pose inference, one snippet | 1.7 ms |",
                           "| loader | (no --data) |", "| peak resident memory | 321 MB |",
                           "| DispNet forward | 0.75 GFLOP, 9.5 GFLOP/s achieved |",
                           "| 3x3 conv microbenchmark (256 ch, channels_last) | 42.5 GFLOP/s |", "| threads | 2 |"}) {
