@@ -1,7 +1,10 @@
 #include "models/script.h"
 
+#include <torch/csrc/jit/ir/ir.h>
+
 #include <cstdio>
 #include <string>
+#include <vector>
 
 namespace sfm::models {
 
@@ -34,9 +37,7 @@ std::string pads(const Padding& p, const std::string& name) {
 // Writes TorchScript statements over weights it registers on the module.
 class Emitter {
  public:
-  // subpixel: write upconv_relu's transposed convolutions in their sub-pixel
-  // form (models/blocks.h), the kernel rearranged once here.
-  explicit Emitter(torch::jit::Module& module, bool subpixel = false) : m_(module), subpixel_(subpixel) {}
+  explicit Emitter(torch::jit::Module& module) : m_(module) {}
 
   // `out = layer(in)` for a Conv2d, ConvTranspose2d, BatchNorm2d or ReLU, or a
   // Sequential of them; `name` is the eager module's name (dots allowed).
@@ -55,13 +56,7 @@ class Emitter {
       line(out + " = torch.conv2d(" + in + ", " + param(id + "_weight", c->weight) + ", " + param(id + "_bias", c->bias) +
            ", " + ints(o.stride()) + ", " + pads(o.padding(), name) + ", " + ints(o.dilation()) + ", " + std::to_string(o.groups()) +
            ")");
-    } else if (auto* d = mod->as<nn::ConvTranspose2d>(); d && subpixel_ && is_upconv(*d)) {
-      const auto f = subpixel_form(d->weight.detach(), d->options.bias() ? d->bias.detach() : torch::Tensor());
-      const std::string a = std::to_string(f.pad_before), b = std::to_string(f.pad_after);
-      line(out + " = torch.pixel_shuffle(torch.conv2d(torch.constant_pad_nd(" + in + ", [" + a + ", " + b + ", " + a +
-           ", " + b + "], 0.0), " + param(id + "_subpixel_weight", f.kernel) + ", " +
-           param(id + "_subpixel_bias", f.bias) + ", [1, 1], [0, 0], [1, 1], 1), 2)");
-    } else if (d) {
+    } else if (auto* d = mod->as<nn::ConvTranspose2d>()) {
       const auto& o = d->options;
       line(out + " = torch.conv_transpose2d(" + in + ", " + param(id + "_weight", d->weight) + ", " +
            param(id + "_bias", d->bias) + ", " + ints(o.stride()) + ", " + pads(o.padding(), name) + ", " +
@@ -95,18 +90,7 @@ class Emitter {
     return "self." + id;
   }
 
-  // upconv_relu's transposed convolution: odd k, stride 2, padding (k - 1) / 2, output padding 1.
-  static bool is_upconv(const nn::ConvTranspose2dImpl& d) {
-    const auto& o = d.options;
-    const auto* pad = c10::get_if<torch::ExpandingArray<2>>(&o.padding());
-    const int64_t k = (*o.kernel_size())[0];
-    return pad && k == (*o.kernel_size())[1] && k % 2 == 1 && (**pad)[0] == k / 2 && (**pad)[1] == k / 2 &&
-           (*o.stride())[0] == 2 && (*o.stride())[1] == 2 && (*o.output_padding())[0] == 1 &&
-           (*o.output_padding())[1] == 1 && (*o.dilation())[0] == 1 && (*o.dilation())[1] == 1 && o.groups() == 1;
-  }
-
   torch::jit::Module& m_;
-  bool subpixel_ = false;
   std::string code_;
 };
 
@@ -131,12 +115,10 @@ std::shared_ptr<nn::Module> child(nn::Module& m, const std::string& name) { retu
 
 }  // namespace
 
-namespace {
-
-torch::jit::Module script_dispnet(DispNet& net, bool subpixel) {
+torch::jit::Module script_dispnet(DispNet& net) {
   torch::NoGradGuard no_grad;
   torch::jit::Module m("sfmlearner.DispNet");
-  Emitter e(m, subpixel);
+  Emitter e(m);
   e.raw(align_method(net->options.align));
   e.raw("def forward(self, image):\n");
   e.line("s0 = image");
@@ -173,14 +155,68 @@ torch::jit::Module script_dispnet(DispNet& net, bool subpixel) {
   return m;
 }
 
+namespace {
+
+// In a frozen graph, every transposed convolution of upconv_relu's form (odd
+// k, stride 2, padding (k - 1) / 2, output padding 1, a constant weight)
+// becomes its sub-pixel form (models/blocks.h: constant_pad_nd, conv2d with
+// the rearranged kernel as a constant, pixel_shuffle), so that
+// optimize_for_inference gives it oneDNN's prepacked convolution instead of
+// LibTorch's CPU slow path. Returns how many were rewritten.
+int subpixel_upconvs(torch::jit::Graph& graph) {
+  using torch::jit::Node;
+  using torch::jit::Value;
+  auto ints = [](Value* v) { return torch::jit::toIValue(v).value_or(c10::IValue()); };
+  int rewritten = 0;
+  for (auto it = graph.nodes().begin(); it != graph.nodes().end(); ++it) {
+    Node* n = *it;
+    if (n->kind() != c10::Symbol::fromQualString("aten::conv_transpose2d") || n->inputs().size() != 8) continue;
+    const auto weight = torch::jit::toIValue(n->input(1)), bias = torch::jit::toIValue(n->input(2));
+    if (!weight || !weight->isTensor() || !bias || !(bias->isTensor() || bias->isNone())) continue;
+    const auto w = weight->toTensor();
+    const auto stride = ints(n->input(3)), pad = ints(n->input(4)), out_pad = ints(n->input(5)),
+               groups = ints(n->input(6)), dilation = ints(n->input(7));
+    if (!stride.isIntList() || !pad.isIntList() || !out_pad.isIntList() || !groups.isInt() || !dilation.isIntList() ||
+        w.dim() != 4)
+      continue;
+    const int64_t k = w.size(2);
+    const auto eq = [](const c10::IValue& v, int64_t a) {
+      const auto l = v.toIntVector();
+      return l.size() == 2 && l[0] == a && l[1] == a;
+    };
+    if (k != w.size(3) || k % 2 != 1 || !eq(stride, 2) || !eq(pad, k / 2) || !eq(out_pad, 1) || !eq(dilation, 1) ||
+        groups.toInt() != 1)
+      continue;
+    const auto f = subpixel_form(w, bias->isTensor() ? bias->toTensor() : torch::Tensor());
+    torch::jit::WithInsertPoint guard(n);
+    const int64_t a = f.pad_before, b = f.pad_after;
+    Value* padded = graph.insert(c10::Symbol::fromQualString("aten::constant_pad_nd"),
+                                 {n->input(0), std::vector<int64_t>{a, b, a, b}, 0.0});
+    Value* y = graph.insert(c10::Symbol::fromQualString("aten::conv2d"),
+                            {padded, graph.insertConstant(f.kernel),
+                             f.bias.defined() ? graph.insertConstant(f.bias) : graph.insertConstant(c10::IValue()),
+                             std::vector<int64_t>{1, 1}, std::vector<int64_t>{0, 0}, std::vector<int64_t>{1, 1},
+                             int64_t{1}});
+    Value* out = graph.insert(c10::Symbol::fromQualString("aten::pixel_shuffle"), {y, int64_t{2}});
+    n->output()->replaceAllUsesWith(out);
+    it.destroyCurrent();
+    ++rewritten;
+  }
+  return rewritten;
+}
+
 }  // namespace
 
-torch::jit::Module script_dispnet(DispNet& net) { return script_dispnet(net, false); }
-
-torch::jit::Module optimized_dispnet(DispNet& net) {
-  auto frozen = torch::jit::freeze(script_dispnet(net, true));
+torch::jit::Module optimized_for_cpu(const torch::jit::Module& module) {
+  torch::NoGradGuard no_grad;
+  auto copy = module.clone();
+  copy.eval();
+  auto frozen = torch::jit::freeze(copy);
+  subpixel_upconvs(*frozen.get_method("forward").graph());
   return torch::jit::optimize_for_inference(frozen);
 }
+
+torch::jit::Module optimized_dispnet(DispNet& net) { return optimized_for_cpu(script_dispnet(net)); }
 
 torch::jit::Module script_posexpnet(PoseExpNet& net) {
   torch::NoGradGuard no_grad;

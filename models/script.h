@@ -20,10 +20,17 @@ namespace sfm::models {
 // The weights are copied (on the CPU); the module is in eval mode.
 torch::jit::Module script_dispnet(DispNet& net);
 
-// script_dispnet frozen for inference (weights as constants) and, on the CPU,
-// passed through LibTorch's optimize_for_inference (oneDNN's prepacked
-// convolutions): the same function, faster at a fixed set of weights. The
-// module no longer follows later changes to `net`'s weights.
+// A scripted network (script_dispnet's, or an exported depth.pt) for the CPU:
+// frozen (weights and batch norm folded into constants), its transposed
+// convolutions of upconv_relu's form rewritten in their sub-pixel form
+// (models/blocks.h) with the kernel rearranged once, then LibTorch's
+// optimize_for_inference (oneDNN's prepacked convolutions, the activations
+// kept in oneDNN's layout between them). The same function to float rounding,
+// faster at a fixed set of weights; it no longer follows later changes to
+// the weights. The module passed in is not changed.
+torch::jit::Module optimized_for_cpu(const torch::jit::Module& module);
+
+// optimized_for_cpu(script_dispnet(net)).
 torch::jit::Module optimized_dispnet(DispNet& net);
 
 // forward(target [B,3,H,W], sources [B,3N,H,W]) -> pose [B,N,6];

@@ -59,13 +59,12 @@ TrainedNetworks load_trained(const std::string& path, torch::Device device) {
   }
 }
 
-// On the CPU, the depth network runs frozen (its weights as constants) through
-// LibTorch's optimize_for_inference: oneDNN convolutions with their weights
-// reordered once instead of at every call. For a checkpoint the transposed
-// convolutions go in their sub-pixel form too (models/script.h); an exported
-// model keeps the graph it was written with. The same disparities to float
-// rounding (tests/models: Script.OptimizedDispNet...); where a LibTorch build
-// cannot optimise, the plain module runs.
+// On the CPU, the depth network (a checkpoint's, scripted, or an exported
+// model) runs frozen and optimised (models::optimized_for_cpu): oneDNN
+// convolutions with their weights reordered once instead of at every call,
+// the transposed ones in their sub-pixel form. The same disparities to float
+// rounding (Script.OptimizedDispNet..., ExportInfer.Predictors...); where a
+// LibTorch build cannot optimise, the plain module runs.
 std::function<torch::Tensor(const torch::Tensor&)> frozen_for_cpu(const std::function<torch::jit::Module()>& make,
                                                                   const std::string& path) {
   try {
@@ -92,12 +91,7 @@ DepthPredictor::DepthPredictor(const std::string& path, torch::Device device) : 
     impl_->height = m.height;
     impl_->width = m.width;
     if (device.is_cpu()) {
-      impl_->disparity = frozen_for_cpu(
-          [&] {
-            auto frozen = torch::jit::freeze(m.module);
-            return torch::jit::optimize_for_inference(frozen);
-          },
-          path);
+      impl_->disparity = frozen_for_cpu([&] { return models::optimized_for_cpu(m.module); }, path);
     }
     if (!impl_->disparity) {
       impl_->disparity = [module = m.module](const torch::Tensor& x) mutable { return module.forward({x}).toTensor(); };

@@ -247,14 +247,27 @@ TEST(Script, OptimizedDispNetMatchesEagerAtAnySize) {
       net->eval();
       auto fast = optimized_dispnet(net);
       auto plain = script_dispnet(net);
+      // An exported model, loaded: the path of DepthPredictor("depth.pt").
+      auto loaded = optimized_for_cpu(round_trip(plain));
+      auto transposed = [](torch::jit::Module& m) {
+        int n = 0;
+        for (const auto* node : m.get_method("forward").graph()->nodes())
+          n += node->kind() == c10::Symbol::fromQualString("aten::conv_transpose2d");
+        return n;
+      };
+      EXPECT_EQ(transposed(plain), 7);  // DispNet's upconvs, as exported
+      EXPECT_EQ(transposed(fast), 0);   // all in sub-pixel form
+      EXPECT_EQ(transposed(loaded), 0);
       for (auto hw : {std::pair<int64_t, int64_t>{128, 416}, {70, 90}}) {
         torch::NoGradGuard no_grad;
         const auto x = torch::rand({1, 3, hw.first, hw.second}) * 2 - 1;
         const auto eager = net->forward(x).disparities[0];
-        const auto jit = fast.forward({x}).toTensor();
-        ASSERT_EQ(jit.sizes(), eager.sizes());
-        EXPECT_FALSE(jit.is_mkldnn());
-        EXPECT_LT((jit - eager).abs().max().item<double>(), 1e-4) << "bn " << bn << " size " << hw.first;
+        for (auto* m : {&fast, &loaded}) {
+          const auto jit = m->forward({x}).toTensor();
+          ASSERT_EQ(jit.sizes(), eager.sizes());
+          EXPECT_FALSE(jit.is_mkldnn());
+          EXPECT_LT((jit - eager).abs().max().item<double>(), 1e-4) << "bn " << bn << " size " << hw.first;
+        }
         EXPECT_GT(eager.std().item<double>(), 1e-3);
       }
       // Frozen: later changes to the network do not reach it.
