@@ -124,13 +124,4 @@ int64_t count_parameters(const nn::Module& module) {
   return n;
 }
 
-void to_channels_last(torch::nn::Module& module) {
-  torch::NoGradGuard no_grad;
-  for (auto& p : module.parameters()) {
-    if (p.dim() == 4 && !p.is_contiguous(torch::MemoryFormat::ChannelsLast)) {
-      p.set_data(p.contiguous(torch::MemoryFormat::ChannelsLast));
-    }
-  }
-}
-
 }  // namespace sfm::models

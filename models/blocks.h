@@ -59,9 +59,4 @@ void init_weights(torch::nn::Module& module);
 
 int64_t count_parameters(const torch::nn::Module& module);
 
-// Every 4-D parameter (the convolutions' weights) of `module` and its
-// children in channels-last layout, in place (set_data: optimisers and
-// other holders of the parameters keep them).
-void to_channels_last(torch::nn::Module& module);
-
 }  // namespace sfm::models

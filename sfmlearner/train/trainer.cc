@@ -62,25 +62,12 @@ Trainer::Trainer(Config config, torch::Device device)
     if (config_.train.init_networks == InitNetworks::Depth) {
       auto root = open_checkpoint(config_.train.init_checkpoint);
       read_depth_weights(root, config_.train.init_checkpoint, disp_net_);
-      disp_net_->to(device_);  // use_memory_format() below
+      disp_net_->to(device_);
     } else {
       load_checkpoint(config_.train.init_checkpoint, /*weights_only=*/true);
     }
   }
-  use_memory_format();
   if (config_.optim.ema_decay > 0) restart_average();
-}
-
-void Trainer::use_memory_format() {
-  // On the CPU the convolutions' weights are kept channels-last: oneDNN's
-  // convolutions then run channels-last forward and backward, which at the
-  // demo's narrow widths is several times faster for the backward than NCHW
-  // (BENCHMARKS.md). The activations follow the weights' format; the sums are
-  // the same to float rounding. Loading a checkpoint takes the layout it was
-  // saved with, so this runs after every load.
-  if (!device_.is_cpu()) return;
-  models::to_channels_last(*disp_net_);
-  models::to_channels_last(*pose_net_);
 }
 
 void Trainer::restart_average() {
@@ -304,7 +291,6 @@ void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
   read_network_weights(root, path, disp_net_, pose_net_);
   disp_net_->to(device_);
   pose_net_->to(device_);
-  use_memory_format();
   if (weights_only) return;  // the averaged weights, where the run kept an average: what it evaluated
   // The networks as saved (the average, where the run kept one) start the
   // average; a run that kept one resumes training from its own weights.

@@ -88,7 +88,6 @@ class Trainer {
   void update_average();
   void swap_average();
   void restart_average();  // the average starts at the networks' weights now
-  void use_memory_format();  // channels-last convolution weights on the CPU
 
   Config config_;
   torch::Device device_;

@@ -99,52 +99,6 @@ TEST(Trainer, ResumedRunIsBitwiseIdenticalToAnUninterruptedOne) {
   EXPECT_EQ(steps(dir / "straight" / "metrics.csv"), "step 1 2 4 6 7 ");
 }
 
-// On the CPU the convolutions' weights are channels-last (the faster
-// oneDNN path, BENCHMARKS.md), also after a checkpoint saved in the old NCHW
-// layout is loaded; and training that way computes what the NCHW layout does:
-// the same losses and, after steps, the same weights to float rounding.
-TEST(Trainer, ChannelsLastWeightsTrainAsNchwDoes) {
-  TempDir dir;
-  sfm::testing::write_synthetic_snippets(dir / "data", 12, 3, 32, 64);
-  // Without automasking, whose noise comes from the global generator that the
-  // two trainers would share.
-  auto cfg = tiny_config(dir / "data", dir / "out", 3);
-  cfg.loss.automask = false;
-  const auto batch = first_batch(dir.path());
-  auto conv_weights = [](Trainer& t) {
-    std::vector<torch::Tensor> w;
-    for (auto& p : t.parameters())
-      if (p.dim() == 4) w.push_back(p);
-    return w;
-  };
-  Trainer fast(cfg, torch::kCPU), plain(cfg, torch::kCPU);
-  ASSERT_GT(conv_weights(fast).size(), 20u);
-  for (auto& w : conv_weights(fast)) {
-    EXPECT_TRUE(w.is_contiguous(torch::MemoryFormat::ChannelsLast));
-    if (w.size(2) * w.size(3) > 1) EXPECT_FALSE(w.is_contiguous()) << w.sizes();  // a 1 x 1 kernel is both
-  }
-  {
-    torch::NoGradGuard no_grad;
-    for (auto& w : conv_weights(plain)) w.set_data(w.contiguous());
-  }
-  for (int i = 0; i < 3; ++i) {
-    const double a = fast.train_step(batch).terms.total.item<double>();
-    const double b = plain.train_step(batch).terms.total.item<double>();
-    EXPECT_NEAR(a, b, 1e-5) << "step " << i;
-  }
-  const auto pf = fast.parameters(), pp = plain.parameters();
-  ASSERT_EQ(pf.size(), pp.size());
-  double worst = 0;
-  for (size_t i = 0; i < pf.size(); ++i) worst = std::max(worst, (pf[i] - pp[i]).abs().max().item<double>());
-  EXPECT_LT(worst, 1e-5);
-  EXPECT_TRUE(pp.front().is_contiguous());  // the comparison was of two layouts
-  // A checkpoint of NCHW weights loads channels-last.
-  plain.save_checkpoint((dir / "nchw.pt").string());
-  Trainer loaded(cfg, torch::kCPU);
-  loaded.load_checkpoint((dir / "nchw.pt").string());
-  for (auto& w : conv_weights(loaded)) EXPECT_TRUE(w.is_contiguous(torch::MemoryFormat::ChannelsLast));
-}
-
 TEST(Trainer, NanLossStopsNamingTheStepAndTermAndKeepsTheCheckpoint) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
