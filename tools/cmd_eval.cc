@@ -68,8 +68,15 @@ void add_eval_pose_command(CLI::App& app) {
   cmd->add_option("--refine-lr", o->refine.lr, "Adam's step size in the alignment")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  cmd->add_flag_callback("--refine-rotation-only", [o] { o->refine.translation = false; },
-                         "Refine the rotation alone, keeping the pose network's translation");
+  const std::map<std::string, losses::AlignMotion> motions{{"full", losses::AlignMotion::full},
+                                                           {"rotation", losses::AlignMotion::rotation},
+                                                           {"vehicle", losses::AlignMotion::vehicle}};
+  cmd->add_option("--refine-motion", o->refine.motion,
+                  "What the alignment may change: full (6 degrees of freedom), rotation (the translation kept), "
+                  "vehicle (the rotation and the distance along the arc a car's camera travels, turned half-way "
+                  "by its rotation)")
+      ->transform(CLI::CheckedTransformer(motions, CLI::ignore_case))
+      ->default_str("full");
   cmd->add_option("--depth-model", o->depth_model,
                   "Depth network for --refine-steps: depth.pt or a checkpoint (default: the --checkpoint's DispNet; "
                   "needed with --model)");

@@ -211,6 +211,12 @@ class SnippetAligner {
   SnippetAligner(const EvalPoseOptions& o, const PoseEstimator& pose, const std::string& calib_file,
                  const cv::Size& image_size)
       : options_(o.refine), height_(pose.height()), width_(pose.width()) {
+    if (options_.motion == losses::AlignMotion::vehicle && options_.offsets.empty()) {
+      // The snippet's frames are consecutive: source k is k - mid frames from the target.
+      const int64_t len = pose.seq_length(), mid = len / 2;
+      for (int64_t k = 0; k < len; ++k)
+        if (k != mid) options_.offsets.push_back(static_cast<double>(k - mid));
+    }
     depth_ = o.depth_network;
     if (!depth_) {
       const std::string path = o.depth_model.empty() ? o.model : o.depth_model;

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "geometry/transforms.h"
 #include "geometry/warp.h"
 
@@ -93,10 +95,55 @@ TEST(AlignPoses, RotationOnlyKeepsTheTranslationAndFixesTheTurn) {
   AlignOptions o;
   o.steps = 40;
   o.lr = 2e-3;
-  o.translation = false;
+  o.motion = AlignMotion::rotation;
   const auto refined = align_poses(s.target, s.sources, s.depth, s.K, guess, o);
   EXPECT_TRUE(torch::allclose(refined.narrow(-2, 0, 3).select(-1, 3), guess.narrow(-2, 0, 3).select(-1, 3)));
   EXPECT_LT(rotation_error(refined, s.truth), 0.1 * rotation_error(guess, s.truth));
+}
+
+// A car's motion under the vehicle model: the source camera turned by `yaw`
+// and `dist` along the optical axis turned by yaw / 2 (src_from_tgt [4,4]).
+Tensor arc_motion(double yaw, double dist) {
+  const auto R = geometry::euler_to_matrix(torch::tensor({{0.0, yaw, 0.0}}));
+  const auto c = torch::tensor({{std::sin(yaw / 2) * dist}, {0.0}, {std::cos(yaw / 2) * dist}}).view({1, 3, 1});
+  return geometry::invert_rigid(geometry::to_homogeneous(torch::cat({R, c}, 2)))[0];
+}
+
+TEST(AlignPoses, TheVehicleModelRecoversATurnFromAStraightGuess) {
+  // Forward turning right and backward turning left; the guess drives
+  // straight ahead at 0.6 of the distance, as a pose network that sees no
+  // turn does.
+  auto s = make_scene(48, 144);
+  s.truth = torch::stack({arc_motion(0.06, 1.0), arc_motion(-0.06, -1.0)}).view({2, 1, 4, 4});
+  s.target = geometry::inverse_warp(s.sources.squeeze(1), s.depth, s.truth.view({2, 4, 4}), s.K).warped;
+  const auto guess = torch::stack({arc_motion(0.0, 0.6), arc_motion(0.0, -0.6)}).view({2, 1, 4, 4});
+  AlignOptions o;
+  o.steps = 40;
+  o.lr = 2e-3;
+  o.motion = AlignMotion::vehicle;
+  const auto refined = align_poses(s.target, s.sources, s.depth, s.K, guess, o);
+  const double rot_before = rotation_error(guess, s.truth), rot_after = rotation_error(refined, s.truth);
+  const double t_before = translation_error(guess, s.truth), t_after = translation_error(refined, s.truth);
+  EXPECT_LT(rot_after, 0.1 * rot_before) << rot_before << " -> " << rot_after;
+  EXPECT_LT(t_after, 0.1 * t_before) << t_before << " -> " << t_after;
+  // What it returns is a motion of the model: the camera centre lies on the
+  // chord, at half the yaw.
+  const auto inv = geometry::invert_rigid(refined.view({2, 4, 4}));
+  for (int64_t i = 0; i < 2; ++i) {
+    const auto R = inv[i].narrow(0, 0, 3).narrow(1, 0, 3);
+    const double yaw = std::atan2(R[0][2].item<double>(), R[2][2].item<double>());
+    const double cx = inv[i][0][3].item<double>(), cy = inv[i][1][3].item<double>(), cz = inv[i][2][3].item<double>();
+    EXPECT_NEAR(cx * std::cos(yaw / 2) - cz * std::sin(yaw / 2), 0.0, 1e-4) << i;  // parallel to the chord
+    EXPECT_NEAR(cy, 0.0, 1e-4);
+  }
+  // With the sources' frame offsets the snippet moves at one speed (here one
+  // source a snippet, so that speed is its distance): the same answer.
+  o.offsets = {1.0};
+  const auto together = align_poses(s.target, s.sources, s.depth, s.K, guess, o);
+  EXPECT_LT(rotation_error(together, s.truth), 0.1 * rot_before);
+  EXPECT_LT(translation_error(together, s.truth), 0.1 * t_before);
+  o.offsets = {-1.0, 1.0};  // two offsets for one source
+  EXPECT_THROW(align_poses(s.target, s.sources, s.depth, s.K, guess, o), std::invalid_argument);
 }
 
 TEST(AlignPoses, TheDepthsUnitsDoNotMatter) {
