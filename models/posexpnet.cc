@@ -66,6 +66,25 @@ int64_t source_offset(int64_t i, int64_t num_sources) {
   return i < half ? i - half : i - half + 1;
 }
 
+torch::Tensor apply_pose_motion(const torch::Tensor& pose, PoseMotion motion) {
+  if (motion == PoseMotion::Free) return pose;
+  TORCH_CHECK(pose.dim() == 3 && pose.size(2) == 6, "apply_pose_motion: pose must be [B,N,6], got ", pose.sizes());
+  const int64_t n = pose.size(1);
+  auto tz = pose.select(2, 2);  // [B,N]
+  if (motion == PoseMotion::VehicleConstantSpeed) {
+    std::vector<double> offsets;
+    for (int64_t i = 0; i < n; ++i) offsets.push_back(static_cast<double>(source_offset(i, n)));
+    const auto k = torch::tensor(offsets, pose.options());
+    tz = (tz * k).sum(1, true) / (k * k).sum() * k;  // the least-squares speed, times each offset
+  }
+  // The optical axis turned by half the rotation: R(rx/2, ry/2, rz/2) z with
+  // R = Rx Ry Rz (geometry::euler_to_matrix) is (sin b, -sin a cos b, cos a cos b).
+  const auto a = pose.select(2, 3) * 0.5, b = pose.select(2, 4) * 0.5;
+  const auto t = torch::stack({torch::sin(b), -torch::sin(a) * torch::cos(b), torch::cos(a) * torch::cos(b)}, 2) *
+                 tz.unsqueeze(2);
+  return torch::cat({t, pose.narrow(2, 3, 3)}, 2);
+}
+
 PoseExpOutput PoseExpNetImpl::forward(const torch::Tensor& target, const torch::Tensor& sources) {
   const int64_t n = options.num_sources;
   TORCH_CHECK(target.dim() == 4 && target.size(1) == 3, "PoseExpNet: target must be [B,3,H,W], got ",
@@ -83,7 +102,7 @@ PoseExpOutput PoseExpNetImpl::forward(const torch::Tensor& target, const torch::
     feats.push_back(x);
   }
   PoseExpOutput out;
-  out.pose = kPoseScale * pose_pred->forward(x).mean({2, 3}).reshape({-1, n, 6});
+  out.pose = apply_pose_motion(kPoseScale * pose_pred->forward(x).mean({2, 3}).reshape({-1, n, 6}), options.motion);
 
   if (options.explainability) {
     // upcnv5 .. upcnv1 are aligned to conv4 .. conv1 and the input: a no-op when

@@ -18,6 +18,16 @@ inline constexpr double kPoseScale = 0.01;
 // channels), which carries the motion between them directly.
 enum class PoseInput { Frames, Differences };
 
+// How PoseExpNet's six numbers per source become a motion. Free: the paper's
+// (tx, ty, tz, rx, ry, rz). Vehicle: a forward-looking camera on a car, which
+// travels along the chord of a constant-curvature arc (the non-holonomic model
+// of Scaramuzza et al., ICCV 2009): the rotation as predicted, the translation
+// tz along the optical axis turned by half of it, so a turn moves the camera
+// sideways as it must and tx, ty go unused. VehicleConstantSpeed: the same,
+// the snippet's tz also fitted by one speed (tz_i = k_i v, k_i the source's
+// frame offset), as the mean-odometry baseline assumes within a snippet.
+enum class PoseMotion { Free, Vehicle, VehicleConstantSpeed };
+
 struct PoseExpNetOptions {
   int64_t num_sources = 2;     // N: 2 for 3-frame snippets, 4 for 5-frame
   bool explainability = true;  // build the mask decoder
@@ -31,7 +41,12 @@ struct PoseExpNetOptions {
   // starts at t_z = -k_i * initial_speed, the camera having moved forward by
   // k_i * initial_speed. 0: the reference's zero biases.
   double initial_speed = 0;
+  PoseMotion motion = PoseMotion::Free;
 };
+
+// The motion model applied to raw pose vectors [B,N,6] (N sources in time
+// order around the target): PoseExpNet's forward ends with it.
+torch::Tensor apply_pose_motion(const torch::Tensor& pose, PoseMotion motion);
 
 // The frame offset of source i from the target in an N-source snippet whose
 // sources are in time order around the middle target: -N/2 .. -1, 1 .. N/2.

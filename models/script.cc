@@ -239,7 +239,27 @@ torch::jit::Module script_posexpnet(PoseExpNet& net) {
   e.raw("\ndef forward(self, target, sources):\n");
   e.line("f = self.encode(target, sources)");
   e.layer("pose_pred", child(*net, "pose_pred"), "f[7]", "p");
-  e.line("return " + num(kPoseScale) + " * p.mean([2, 3]).reshape([-1, " + n + ", 6])");
+  e.line("p = " + num(kPoseScale) + " * p.mean([2, 3]).reshape([-1, " + n + ", 6])");
+  if (o.motion != PoseMotion::Free) {  // apply_pose_motion, line for line
+    e.line("tz = p.select(2, 2)");
+    if (o.motion == PoseMotion::VehicleConstantSpeed) {
+      std::string k;
+      double kk = 0;
+      for (int64_t i = 0; i < o.num_sources; ++i) {
+        const auto off = static_cast<double>(source_offset(i, o.num_sources));
+        k += (i ? ", " : "") + num(off);
+        kk += off * off;
+      }
+      e.line("k = torch.tensor([" + k + "], dtype=p.dtype, device=p.device)");
+      e.line("tz = (tz * k).sum(1, keepdim=True) / " + num(kk) + " * k");
+    }
+    e.line("a = p.select(2, 3) * 0.5");
+    e.line("b = p.select(2, 4) * 0.5");
+    e.line("t = torch.stack([torch.sin(b), -torch.sin(a) * torch.cos(b), torch.cos(a) * torch.cos(b)], 2) * "
+           "tz.unsqueeze(2)");
+    e.line("p = torch.cat([t, p.narrow(2, 3, 3)], 2)");
+  }
+  e.line("return p");
   if (o.explainability) {
     e.raw("\ndef explainability(self, target, sources):\n");
     e.line("f = self.encode(target, sources)");

@@ -25,7 +25,7 @@ endfunction()
 
 # The core tests need LibTorch alone (they run on a GPU machine's CUDA build too).
 sfm_test(geometry_test LIBS sfm_geometry SOURCES geometry/transforms_test.cc geometry/warp_test.cc)
-sfm_test(models_test LIBS sfm_models SOURCES models/models_test.cc)
+sfm_test(models_test LIBS sfm_models sfm_geometry SOURCES models/models_test.cc)
 sfm_test(losses_test LIBS sfm_losses SOURCES losses/align_test.cc losses/loss_test.cc losses/ssim_test.cc)
 
 if(SFM_BUILD_APP)

@@ -54,6 +54,7 @@ void visit(Config& c, Visitor& v) {
     v.field("batch_norm", c.model.batch_norm);
     v.field("pose_batch_norm", c.model.pose_batch_norm);
     v.choice("pose_input", c.model.pose_input, kPoseInputNames);
+    v.choice("pose_motion", c.model.pose_motion, kPoseMotionNames);
     v.field("disp_init", c.model.disp_init);
     v.field("pose_init_speed", c.model.pose_init_speed);
     v.choice("align", c.model.align, kAlignNames);
@@ -393,6 +394,7 @@ models::PoseExpNetOptions Config::posexpnet_options() const {
   o.batch_norm = model.batch_norm || model.pose_batch_norm;
   o.align = model.align;
   o.input = model.pose_input;
+  o.motion = model.pose_motion;
   o.initial_speed = model.pose_init_speed;
   return o;
 }

@@ -42,6 +42,8 @@ struct ModelConfig {
   bool batch_norm = false;         // both networks; the reference code uses none
   bool pose_batch_norm = false;    // PoseExpNet alone with batch norm (DispNet as model.batch_norm says)
   models::PoseInput pose_input = models::PoseInput::Frames;  // frames (the paper) | differences (frames and source - target)
+  // free (the paper) | vehicle (a car's arc: translation along the axis turned half-way) | vehicle_constant_speed
+  models::PoseMotion pose_motion = models::PoseMotion::Free;
   models::Align align = models::Align::Resize;  // resize (reference) | crop (PyTorch port)
   bool explainability = true;      // predict explainability masks (lambda_e > 0 to use them)
   geometry::RotationMode rotation = geometry::RotationMode::Euler;  // euler | quaternion

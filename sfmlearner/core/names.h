@@ -17,6 +17,10 @@ inline constexpr NameTable<geometry::RotationMode, 2> kRotationNames{
     {{geometry::RotationMode::Euler, "euler"}, {geometry::RotationMode::Quaternion, "quaternion"}}};
 inline constexpr NameTable<models::PoseInput, 2> kPoseInputNames{
     {{models::PoseInput::Frames, "frames"}, {models::PoseInput::Differences, "differences"}}};
+inline constexpr NameTable<models::PoseMotion, 3> kPoseMotionNames{{{models::PoseMotion::Free, "free"},
+                                                                   {models::PoseMotion::Vehicle, "vehicle"},
+                                                                   {models::PoseMotion::VehicleConstantSpeed,
+                                                                    "vehicle_constant_speed"}}};
 inline constexpr NameTable<losses::Smoothness, 2> kSmoothnessNames{
     {{losses::Smoothness::SecondOrder, "second_order"}, {losses::Smoothness::EdgeAwareFirstOrder, "edge_aware"}}};
 inline constexpr NameTable<geometry::Padding, 2> kPaddingNames{

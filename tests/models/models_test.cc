@@ -1,9 +1,11 @@
 #include <gtest/gtest.h>
 
+#include "geometry/transforms.h"
 #include "models/dispnet.h"
 #include "models/posexpnet.h"
 #include "models/script.h"
 
+#include <cmath>
 #include <sstream>
 
 namespace sfm::models {
@@ -128,6 +130,36 @@ TEST(PoseExpNet, InitialSpeedStartsAtAConstantForwardMotion) {
   EXPECT_LT(rest.abs().max().item<double>(), 0.2 * speed);
   o.initial_speed = -0.1;
   EXPECT_THROW(PoseExpNet{o}, c10::Error);
+}
+
+TEST(PoseExpNet, VehicleMotionPutsTheCameraOnTheArc) {
+  torch::manual_seed(4);
+  const auto raw = (torch::rand({3, 4, 6}) - 0.5) * 0.2;  // [B,N,6], rotations up to 0.1 rad
+  EXPECT_TRUE(torch::equal(apply_pose_motion(raw, PoseMotion::Free), raw));
+  const auto veh = apply_pose_motion(raw, PoseMotion::Vehicle);
+  // The rotation as predicted; the translation tz along the axis turned by
+  // half of it (computed here with the geometry's own rotation matrices).
+  EXPECT_TRUE(torch::equal(veh.narrow(2, 3, 3), raw.narrow(2, 3, 3)));
+  const auto axis = geometry::euler_to_matrix(raw.narrow(2, 3, 3).reshape({-1, 3}) * 0.5).select(2, 2).view({3, 4, 3});
+  EXPECT_LT((veh.narrow(2, 0, 3) - axis * raw.select(2, 2).unsqueeze(2)).abs().max().item<double>(), 1e-6);
+  // For a pure turn the source's camera centre (in the target's frame) lies at
+  // half the source's heading: a car's chord.
+  auto turn = torch::zeros({1, 1, 6});
+  turn[0][0][4] = -0.1;  // src_from_tgt turned -0.1 about y: the source heads 0.1 to the right
+  turn[0][0][2] = -1.0;  // one unit forward
+  const auto T = geometry::pose_vec_to_mat(apply_pose_motion(turn, PoseMotion::Vehicle).view({1, 6}));
+  const auto R = T.narrow(2, 0, 3), t = T.narrow(2, 3, 1);
+  const auto centre = -torch::matmul(R.transpose(1, 2), t).view({3});
+  EXPECT_NEAR(centre[0].item<double>(), std::sin(0.05), 1e-6);
+  EXPECT_NEAR(centre[1].item<double>(), 0.0, 1e-6);
+  EXPECT_NEAR(centre[2].item<double>(), std::cos(0.05), 1e-6);
+  // Constant speed: tz_i = k_i v with v the least-squares fit of the raw tz.
+  const auto cs = apply_pose_motion(raw, PoseMotion::VehicleConstantSpeed);
+  const auto k = torch::tensor({-2.0, -1.0, 1.0, 2.0});
+  const auto v = (raw.select(2, 2) * k).sum(1) / 10.0;  // [B]
+  const auto tz_cs = cs.narrow(2, 0, 3).norm(2, 2) * torch::sign(cs.select(2, 2));
+  EXPECT_LT((tz_cs - v.unsqueeze(1) * k).abs().max().item<double>(), 1e-6);
+  EXPECT_TRUE(torch::equal(cs.narrow(2, 3, 3), raw.narrow(2, 3, 3)));
 }
 
 TEST(PoseExpNet, ShapesAndMasksAt128x416) {
@@ -283,11 +315,13 @@ TEST(Script, OptimizedDispNetMatchesEagerAtAnySize) {
 }
 
 TEST(Script, PoseExpNetMatchesEagerPoseAndMask) {
-  for (bool bn : {false, true}) {
+  for (int variant = 0; variant < 4; ++variant) {
+    const bool bn = variant == 1;
     PoseExpNetOptions o;
     o.num_sources = 4;
     o.width = 0.25;
     o.batch_norm = bn;
+    o.motion = variant == 2 ? PoseMotion::Vehicle : variant == 3 ? PoseMotion::VehicleConstantSpeed : PoseMotion::Free;
     PoseExpNet net(o);
     randomise(net);
     net->eval();

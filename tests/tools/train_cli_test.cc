@@ -5,6 +5,8 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <algorithm>
+#include <array>
+#include <cmath>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -304,6 +306,94 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
 // eval.training_weights: a run that averages its weights also scores the
 // weights it trains, and that curve is the curve of the same run without the
 // average (training steps the same raw weights either way).
+// The distances of a 5-frame TUM snippet's frames from its middle frame (the target).
+std::vector<double> distances_from_target(const std::filesystem::path& snippet) {
+  std::istringstream in(read_text_file(snippet.string()));
+  std::vector<std::array<double, 3>> p;
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream row(line);
+    double t, x, y, z;
+    row >> t >> x >> y >> z;
+    p.push_back({x, y, z});
+  }
+  std::vector<double> d;
+  for (const auto& q : p) d.push_back(std::hypot(q[0] - p[2][0], q[1] - p[2][1], q[2] - p[2][2]));
+  return d;
+}
+
+// model.pose_motion: vehicle_constant_speed trains PoseExpNet whose snippets
+// move at one speed (the source k frames away at k times one frame's
+// distance), through the checkpoint and the exported model alike; and
+// eval-pose --refine-motion vehicle fits that model to a free network's guess.
+TEST(TrainCli, VehiclePoseMotionMovesTheSnippetAtOneSpeed) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 8, 5, 64, 208);
+  ASSERT_EQ(run_cli("synth --out " + (dir / "odom").string() +
+                    " --layout kitti_odometry --sequence 00 --frames 10 --width 416 --height 128 --cameras 2 "
+                    "--trajectory drive --seed 4")
+                .exit_code,
+            0);
+  const auto cfg = write_config(
+      dir, "data: {root: " + (dir / "data").string() + ", seq_length: 5, height: 64, width: 208, num_workers: 0}\n"
+           "model: {width_mult: 0.25, pose_motion: vehicle_constant_speed, pose_init_speed: 0.05}\n"
+           "loss: {exp_weight: 0}\noptim: {batch_size: 2}\n"
+           "train: {steps: 3, device: cpu, log_every: 1, checkpoint_every: 3, val_every: 0, image_every: 0}\n");
+  const auto run = dir / "run";
+  const auto r = run_cli("train --config " + cfg + " --out " + run.string() + " --no-progress");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  const std::string odom = " --odometry-dir " + (dir / "odom").string() + " --sequence 00";
+  // How far a snippet's distances are from one speed (relative to one frame's
+  // distance; the TUM files' six decimals leave about 1e-4 of it).
+  auto off_one_speed = [](const std::filesystem::path& snippets) {
+    double worst = 0;
+    for (const char* name : {"000000.txt", "000003.txt"}) {
+      const auto d = distances_from_target(snippets / name);
+      EXPECT_EQ(d.size(), 5u) << name;
+      if (d.size() != 5 || d[3] <= 0) return 1.0;
+      worst = std::max({worst, std::abs(d[1] - d[3]) / d[3], std::abs(d[0] - 2 * d[3]) / d[3],
+                        std::abs(d[4] - 2 * d[3]) / d[3]});
+    }
+    return worst;
+  };
+  auto check_one_speed = [&](const std::filesystem::path& snippets) { EXPECT_LT(off_one_speed(snippets), 1e-3); };
+  const auto ep = run_cli("eval-pose" + odom + " --checkpoint " + (run / "ckpt_00000003.pt").string() + " --out " +
+                          (dir / "ep").string());
+  ASSERT_EQ(ep.exit_code, 0) << ep.output;
+  check_one_speed(dir / "ep" / "pred_snippets");
+  ASSERT_EQ(run_cli("export --checkpoint " + (run / "ckpt_00000003.pt").string() + " --out " + (dir / "x").string())
+                .exit_code,
+            0);
+  const auto ex = run_cli("eval-pose" + odom + " --model " + (dir / "x" / "pose.pt").string() + " --out " +
+                          (dir / "ex").string());
+  ASSERT_EQ(ex.exit_code, 0) << ex.output;
+  EXPECT_EQ(read_text_file((dir / "ex" / "summary.json").string()),
+            read_text_file((dir / "ep" / "summary.json").string()));
+
+  // A free network (at rest, so nothing but the motion model could make
+  // one speed) does not move at one speed; refined with the vehicle model,
+  // its snippets do.
+  const auto free_run = dir / "free";
+  ASSERT_EQ(run_cli("train --config " + cfg + " --out " + free_run.string() +
+                    " --no-progress --set model.pose_motion=free --set model.pose_init_speed=0")
+                .exit_code,
+            0);
+  ASSERT_EQ(run_cli("eval-pose" + odom + " --checkpoint " + (free_run / "ckpt_00000003.pt").string() + " --out " +
+                    (dir / "ef").string())
+                .exit_code,
+            0);
+  EXPECT_GT(off_one_speed(dir / "ef" / "pred_snippets"), 1e-2);
+  const auto ref = run_cli("eval-pose" + odom + " --checkpoint " + (free_run / "ckpt_00000003.pt").string() +
+                           " --refine-steps 3 --refine-levels 2 --refine-motion vehicle --out " +
+                           (dir / "ref").string());
+  ASSERT_EQ(ref.exit_code, 0) << ref.output;
+  check_one_speed(dir / "ref" / "pred_snippets");
+  const auto bad = run_cli("eval-pose" + odom + " --checkpoint " + (free_run / "ckpt_00000003.pt").string() +
+                           " --refine-steps 3 --refine-motion car");
+  EXPECT_NE(bad.exit_code, 0);
+  EXPECT_NE(bad.output.find("--refine-motion"), std::string::npos) << bad.output;
+}
+
 TEST(TrainCli, HeldOutCurveOfTheTrainingWeightsIsTheSameRunWithoutAveraging) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 8, 3, 32, 104);

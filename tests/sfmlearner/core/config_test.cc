@@ -225,6 +225,12 @@ TEST(Config, EnumeratedOptionsUseTheirNameTables) {
   EXPECT_EQ(c.posexpnet_options().input, models::PoseInput::Frames);  // the paper's by default
   EXPECT_NE(error_of("model: {pose_input: flow}\n").find("key 'model.pose_input': expected frames or differences, got flow"),
             std::string::npos);
+  EXPECT_EQ(c.posexpnet_options().motion, models::PoseMotion::Free);  // the paper's by default
+  EXPECT_EQ(parse_config("model: {pose_motion: vehicle_constant_speed}\n", "t.yaml").posexpnet_options().motion,
+            models::PoseMotion::VehicleConstantSpeed);
+  EXPECT_NE(error_of("model: {pose_motion: car}\n")
+                .find("key 'model.pose_motion': expected free, vehicle or vehicle_constant_speed, got car"),
+            std::string::npos);
   const auto d = parse_config("optim: {schedule: cosine}\ndata: {on_bad_sample: skip}\n"
                               "train: {dist_backend: gloo, oracle: depth}\n", "t.yaml");
   EXPECT_EQ(d.optim.schedule, Schedule::Cosine);
