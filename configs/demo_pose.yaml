@@ -1,4 +1,4 @@
-# sfmlearner demo, the pose model: from the depth model's DispNet, without automasking, a cosine schedule (docs/EXPERIMENTS.md).
+# sfmlearner demo, the pose model: from the depth model's DispNet, a car's arc at one speed, without automasking (docs/EXPERIMENTS.md).
 # 5-frame snippets (the pose is scored on them) at the depth model's size; data.root, train.out_dir, eval.* and,
 # with init_networks: depth, init_checkpoint (the depth run's last) are set by the demo.
 data:
@@ -12,6 +12,7 @@ model:
   width_mult: 0.25
   disp_init: 2.5
   explainability: false
+  pose_motion: vehicle_constant_speed
 loss:
   ssim_weight: 0.85
   automask: false
@@ -20,10 +21,11 @@ loss:
   validity_mask: true
 optim:
   batch_size: 4
-  lr: 5.0e-4
+  lr: 2.0e-3
   schedule: cosine
+  ema_decay: 0.99
 train:
-  steps: 750
+  steps: 2500
   init_networks: depth
   seed: 0
   device: auto

@@ -158,8 +158,9 @@ DemoResult run_demo(const DemoOptions& o) {
   overrides.insert(overrides.end(), o.overrides.begin(), o.overrides.end());  // the user's --set wins
   const Config config = load_config(o.config, overrides);
   // Two models, as the paper trains them: the pose model in its own run,
-  // with its own recipe (docs/EXPERIMENTS.md: without automasking the pose
-  // learns within 750 steps; with it, depth does), on 5-frame snippets; a
+  // with its own recipe (docs/EXPERIMENTS.md: without automasking and with its
+  // motion on a car's arc the pose learns the turns; with automasking, depth
+  // does), on 5-frame snippets; a
   // depth model of another length trains on its own snippets. By default the
   // pose config is demo_pose.yaml beside --config; without one, one model.
   bool two_models = o.pose_config != "none";
