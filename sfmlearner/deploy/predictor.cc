@@ -71,7 +71,8 @@ std::function<torch::Tensor(const torch::Tensor&)> frozen_for_cpu(const std::fun
     auto m = make();
     return [m](const torch::Tensor& x) mutable { return m.forward({x}).toTensor(); };
   } catch (const c10::Error& e) {
-    spdlog::debug("{}: the depth network runs unoptimised ({})", path, e.what_without_backtrace());
+    spdlog::warn("{}: the depth network could not be optimised for the CPU and runs as it is, slower ({})", path,
+                 e.what_without_backtrace());
     return nullptr;
   }
 }
