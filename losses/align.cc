@@ -97,6 +97,9 @@ Tensor align_poses(const Tensor& target, const Tensor& sources, const Tensor& de
       throw std::invalid_argument("align_poses: " + std::to_string(o.offsets.size()) + " offsets for " +
                                   std::to_string(n) + " sources");
     }
+    for (double k : o.offsets) {
+      if (k == 0) throw std::invalid_argument("align_poses: a source's frame offset is 0 (the target's own)");
+    }
     const auto k = torch::tensor(o.offsets, guess.options());
     k_m = k.repeat({b}).view({b * n, 1});
     // The guess's distances fitted by one speed (least squares), the start.

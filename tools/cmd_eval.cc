@@ -73,8 +73,8 @@ void add_eval_pose_command(CLI::App& app) {
                                                            {"vehicle", losses::AlignMotion::vehicle}};
   cmd->add_option("--refine-motion", o->refine.motion,
                   "What the alignment may change: full (6 degrees of freedom), rotation (the translation kept), "
-                  "vehicle (the rotation and the distance along the arc a car's camera travels, turned half-way "
-                  "by its rotation)")
+                  "vehicle (a car's camera: each source's rotation, and its position on the optical axis turned "
+                  "half-way by it, the snippet at one speed)")
       ->transform(CLI::CheckedTransformer(motions, CLI::ignore_case))
       ->default_str("full");
   cmd->add_option("--depth-model", o->depth_model,

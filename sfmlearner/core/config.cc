@@ -361,6 +361,9 @@ void Config::validate(const std::string& o) const {
               model.rotation == geometry::RotationMode::Euler,
           o, "train.oracle", train.oracle == Oracle::Both ? "both" : "pose",
           "expected model.rotation: euler (the true motion is given as Euler angles)");
+  require(model.pose_motion == models::PoseMotion::Free || model.rotation == geometry::RotationMode::Euler, o,
+          "model.pose_motion", name_of(model.pose_motion, kPoseMotionNames),
+          "expected model.rotation: euler (the arc is turned by half the Euler angles)");
   require(train.oracle_scale > 0, o, "train.oracle_scale", train.oracle_scale, "expected > 0");
   require(eval.every >= 0, o, "eval.every", eval.every, "expected >= 0");
   if (eval.every > 0) {

@@ -128,14 +128,10 @@ TEST(AlignPoses, TheVehicleModelRecoversATurnFromAStraightGuess) {
   EXPECT_LT(t_after, 0.1 * t_before) << t_before << " -> " << t_after;
   // What it returns is a motion of the model: the camera centre lies on the
   // chord, at half the yaw.
-  const auto inv = geometry::invert_rigid(refined.view({2, 4, 4}));
-  for (int64_t i = 0; i < 2; ++i) {
-    const auto R = inv[i].narrow(0, 0, 3).narrow(1, 0, 3);
-    const double yaw = std::atan2(R[0][2].item<double>(), R[2][2].item<double>());
-    const double cx = inv[i][0][3].item<double>(), cy = inv[i][1][3].item<double>(), cz = inv[i][2][3].item<double>();
-    EXPECT_NEAR(cx * std::cos(yaw / 2) - cz * std::sin(yaw / 2), 0.0, 1e-4) << i;  // parallel to the chord
-    EXPECT_NEAR(cy, 0.0, 1e-4);
-  }
+  const auto pv = geometry::mat_to_pose_vec(geometry::invert_rigid(refined.view({2, 4, 4})));  // (centre, angles)
+  const auto chord = geometry::euler_to_matrix(pv.narrow(1, 3, 3) * 0.5).select(2, 2);
+  const auto centre = pv.narrow(1, 0, 3);
+  EXPECT_LT(torch::linalg_cross(centre, chord, 1).abs().max().item<double>(), 1e-5);  // parallel to the chord
   // With the sources' frame offsets the snippet moves at one speed (here one
   // source a snippet, so that speed is its distance): the same answer.
   o.offsets = {1.0};
@@ -143,6 +139,8 @@ TEST(AlignPoses, TheVehicleModelRecoversATurnFromAStraightGuess) {
   EXPECT_LT(rotation_error(together, s.truth), 0.1 * rot_before);
   EXPECT_LT(translation_error(together, s.truth), 0.1 * t_before);
   o.offsets = {-1.0, 1.0};  // two offsets for one source
+  EXPECT_THROW(align_poses(s.target, s.sources, s.depth, s.K, guess, o), std::invalid_argument);
+  o.offsets = {0.0};  // the target's own frame
   EXPECT_THROW(align_poses(s.target, s.sources, s.depth, s.K, guess, o), std::invalid_argument);
 }
 

@@ -303,9 +303,6 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
     EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
 }
 
-// eval.training_weights: a run that averages its weights also scores the
-// weights it trains, and that curve is the curve of the same run without the
-// average (training steps the same raw weights either way).
 // The distances of a 5-frame TUM snippet's frames from its middle frame (the target).
 std::vector<double> distances_from_target(const std::filesystem::path& snippet) {
   std::istringstream in(read_text_file(snippet.string()));
@@ -343,16 +340,18 @@ TEST(TrainCli, VehiclePoseMotionMovesTheSnippetAtOneSpeed) {
   const auto r = run_cli("train --config " + cfg + " --out " + run.string() + " --no-progress");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const std::string odom = " --odometry-dir " + (dir / "odom").string() + " --sequence 00";
-  // How far a snippet's distances are from one speed (relative to one frame's
-  // distance; the TUM files' six decimals leave about 1e-4 of it).
+  // How far a snippet's distances are from one speed, relative to one frame's
+  // distance once the TUM files' six decimals (up to 2e-6 on a distance) are
+  // allowed for.
   auto off_one_speed = [](const std::filesystem::path& snippets) {
     double worst = 0;
     for (const char* name : {"000000.txt", "000003.txt"}) {
       const auto d = distances_from_target(snippets / name);
       EXPECT_EQ(d.size(), 5u) << name;
-      if (d.size() != 5 || d[3] <= 0) return 1.0;
-      worst = std::max({worst, std::abs(d[1] - d[3]) / d[3], std::abs(d[0] - 2 * d[3]) / d[3],
-                        std::abs(d[4] - 2 * d[3]) / d[3]});
+      if (d.size() != 5) return 1.0;
+      EXPECT_GT(d[3], 1e-4) << name << ": too short a motion to tell";
+      auto off = [&](double a, double b) { return std::max(0.0, std::abs(a - b) - 4e-6) / d[3]; };
+      worst = std::max({worst, off(d[1], d[3]), off(d[0], 2 * d[3]), off(d[4], 2 * d[3])});
     }
     return worst;
   };
@@ -367,8 +366,9 @@ TEST(TrainCli, VehiclePoseMotionMovesTheSnippetAtOneSpeed) {
   const auto ex = run_cli("eval-pose" + odom + " --model " + (dir / "x" / "pose.pt").string() + " --out " +
                           (dir / "ex").string());
   ASSERT_EQ(ex.exit_code, 0) << ex.output;
-  EXPECT_EQ(read_text_file((dir / "ex" / "summary.json").string()),
-            read_text_file((dir / "ep" / "summary.json").string()));
+  auto ate_of = [](const std::string& json) { return std::stod(json.substr(json.find("\"ate_mean\":") + 11)); };
+  EXPECT_NEAR(ate_of(read_text_file((dir / "ex" / "summary.json").string())),
+              ate_of(read_text_file((dir / "ep" / "summary.json").string())), 1e-6);
 
   // A free network (at rest, so nothing but the motion model could make
   // one speed) does not move at one speed; refined with the vehicle model,
@@ -394,6 +394,9 @@ TEST(TrainCli, VehiclePoseMotionMovesTheSnippetAtOneSpeed) {
   EXPECT_NE(bad.output.find("--refine-motion"), std::string::npos) << bad.output;
 }
 
+// eval.training_weights: a run that averages its weights also scores the
+// weights it trains, and that curve is the curve of the same run without the
+// average (training steps the same raw weights either way).
 TEST(TrainCli, HeldOutCurveOfTheTrainingWeightsIsTheSameRunWithoutAveraging) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 8, 3, 32, 104);

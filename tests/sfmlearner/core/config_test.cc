@@ -228,6 +228,9 @@ TEST(Config, EnumeratedOptionsUseTheirNameTables) {
   EXPECT_EQ(c.posexpnet_options().motion, models::PoseMotion::Free);  // the paper's by default
   EXPECT_EQ(parse_config("model: {pose_motion: vehicle_constant_speed}\n", "t.yaml").posexpnet_options().motion,
             models::PoseMotion::VehicleConstantSpeed);
+  EXPECT_NE(error_of("model: {pose_motion: vehicle, rotation: quaternion}\n")
+                .find("key 'model.pose_motion'"),
+            std::string::npos);
   EXPECT_NE(error_of("model: {pose_motion: car}\n")
                 .find("key 'model.pose_motion': expected free, vehicle or vehicle_constant_speed, got car"),
             std::string::npos);
