@@ -68,14 +68,17 @@ void add_eval_pose_command(CLI::App& app) {
   cmd->add_option("--refine-lr", o->refine.lr, "Adam's step size in the alignment")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
-  const std::map<std::string, losses::AlignMotion> motions{{"full", losses::AlignMotion::full},
-                                                           {"rotation", losses::AlignMotion::rotation},
-                                                           {"vehicle", losses::AlignMotion::vehicle}};
-  cmd->add_option("--refine-motion", o->refine.motion,
-                  "What the alignment may change: full (6 degrees of freedom), rotation (the translation kept), "
-                  "vehicle (a car's camera: each source's rotation, and its position on the optical axis turned "
-                  "half-way by it, the snippet at one speed)")
-      ->transform(CLI::CheckedTransformer(motions, CLI::ignore_case))
+  cmd->add_option_function<std::string>(
+         "--refine-motion",
+         [o](const std::string& m) {
+           o->refine.motion = m == "rotation"  ? losses::AlignMotion::rotation
+                              : m == "vehicle" ? losses::AlignMotion::vehicle
+                                               : losses::AlignMotion::full;
+         },
+         "What the alignment may change: full (6 degrees of freedom), rotation (the translation kept), vehicle (a "
+         "car's camera: each source's rotation, and its position on the optical axis turned half-way by it, the "
+         "snippet at one speed)")
+      ->check(CLI::IsMember({"full", "rotation", "vehicle"}))
       ->default_str("full");
   cmd->add_option("--depth-model", o->depth_model,
                   "Depth network for --refine-steps: depth.pt or a checkpoint (default: the --checkpoint's DispNet; "
