@@ -29,6 +29,9 @@ void add_eval_depth_command(CLI::App& app) {
   cmd->add_option("--train-files", o->train_files, "Also score the 'train set mean' baseline over this list");
   cmd->add_flag("--skip-missing", o->skip_missing, "Evaluate the present images when some of the list are missing");
   cmd->add_option("--out", o->out_dir, "Write predictions.npy, per_image.csv, summary.md and summary.tex here");
+  cmd->add_flag("--post-process", o->post_process,
+                "Also predict the mirrored image and blend the two disparities (Godard et al.'s post-processing, "
+                "the 'pp' rows of later papers; not the SfMLearner paper's protocol)");
   cmd->add_flag("--pictures", o->pictures,
                 "Also write OUT/pictures/LLLL_<image>.png (LLLL: its line in the test list): the image over our depth (median-scaled) over the ground "
                 "truth, inverse depth in one colour scale (bright: 3 m or nearer; black: far or no ground truth)");

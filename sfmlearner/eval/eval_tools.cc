@@ -39,11 +39,30 @@ void progress(const char* what, size_t i, size_t n) {
   if (::isatty(2) && i == n) std::fprintf(stderr, "\n");
 }
 
+cv::Mat mirrored(const cv::Mat& image) {
+  cv::Mat out;
+  cv::flip(image, out, 1);
+  return out;
+}
+
 }  // namespace
+
+torch::Tensor post_process_disparity(const torch::Tensor& disp, const torch::Tensor& disp_of_mirrored) {
+  const auto back = disp_of_mirrored.flip({-1});
+  const int64_t w = disp.size(-1);
+  // Godard et al.'s ramp: 1 over the left 5 % of the columns, falling to 0 by 10 %.
+  const auto x = torch::linspace(0, 1, w, disp.options());
+  const auto left = (1.0 - (20.0 * (x - 0.05)).clamp(0, 1)).view({1, 1, 1, w});
+  const auto right = left.flip({-1});
+  // Each border takes the prediction that saw it away from its own edge.
+  return right * disp + left * back + (1.0 - left - right) * 0.5 * (disp + back);
+}
 
 EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
   if (!o.out_dir.empty()) ensure_writable_folder(o.out_dir);
   if (o.pictures && o.out_dir.empty()) throw OptionError("eval-depth: {pictures} are written under {out_dir}; give it");
+  if (o.post_process && !o.predictions.empty())
+    throw OptionError("eval-depth: {post_process} runs the network on each mirrored image; given {predictions} have none");
   if (static_cast<int>(!o.model.empty()) + static_cast<int>(!o.predictions.empty()) + static_cast<int>(o.network != nullptr) != 1) {
     throw OptionError("eval-depth: give exactly one of {model} (an exported model or a training checkpoint), "
                       "{predictions} or a network in memory");
@@ -110,7 +129,9 @@ EvalDepthResult run_eval_depth(const EvalDepthOptions& o) {
     cv::Mat pred_small, image;  // the image is read once, for the network and the picture
     if (model) {
       image = read_color_image(t.image);
-      auto depth = (1.0 / model->disparity(image))[0][0].contiguous();
+      auto disp = model->disparity(image);
+      if (o.post_process) disp = post_process_disparity(disp, model->disparity(mirrored(image)));
+      auto depth = (1.0 / disp)[0][0].contiguous();
       ph = depth.size(0), pw = depth.size(1);
       pred_small = cv::Mat(static_cast<int>(ph), static_cast<int>(pw), CV_32F, depth.data_ptr<float>()).clone();
       pred_store.insert(pred_store.end(), depth.data_ptr<float>(), depth.data_ptr<float>() + ph * pw);

@@ -33,6 +33,8 @@ struct EvalDepthOptions {
   bool skip_missing = false;
   bool pictures = false;         // also out_dir/pictures/LLLL_<image>.png (LLLL: its line in test_files): image,
                                  // median-scaled prediction, ground truth
+  bool post_process = false;     // Godard et al. (CVPR 2017): also predict the mirrored image, mirror it back and
+                                 // blend the two disparities (each alone at its own 5 % border, the mean inside)
   DepthEvalOptions protocol;
 };
 
@@ -46,6 +48,11 @@ struct EvalDepthResult {
 };
 
 EvalDepthResult run_eval_depth(const EvalDepthOptions& options);
+
+// Godard et al.'s post-processing of a [1,1,h,w] disparity with the disparity of the mirrored image (not yet
+// mirrored back): the mean of the two, except at the left and right 5 % of the columns, where the prediction
+// that saw those columns away from its image's edge is taken alone.
+torch::Tensor post_process_disparity(const torch::Tensor& disp, const torch::Tensor& disp_of_mirrored);
 
 struct EvalPoseOptions {
   std::string odometry_dir;      // holds sequences/NN and poses/NN.txt

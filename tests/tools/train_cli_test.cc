@@ -14,6 +14,7 @@
 #include "sfmlearner/core/checkpoint.h"
 #include "sfmlearner/core/text_io.h"
 #include "sfmlearner/data/dataset.h"
+#include "sfmlearner/io/npy.h"
 #include "sfmlearner/io/visualize.h"
 #include "sfmlearner/train/heldout.h"
 #include "sfmlearner/train/trainer.h"
@@ -254,6 +255,43 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
   const double ed_abs_rel = std::stod(ed_json.substr(ed_json.find("\"abs_rel\":") + 10));
   EXPECT_NEAR(ed_abs_rel, std::stod(rows[4][1]), 1e-5);
   EXPECT_NEAR(std::stod(ed_json.substr(ed_json.find("\"range\":") + 8)), std::stod(rows[4][11]), 1e-5);
+  // --post-process, through the command line: with frame 6 replaced by frame 3
+  // mirrored, the post-processed depth of frame 6 is frame 3's mirrored, which
+  // the network alone does not give.
+  namespace fs = std::filesystem;
+  fs::copy(dir / "raw", dir / "raw_mirror", fs::copy_options::recursive);
+  const auto image_dir = dir / "raw_mirror/2011_09_26/2011_09_26_drive_0007_sync/image_02/data";
+  cv::Mat frame3 = cv::imread((image_dir / "0000000003.png").string(), cv::IMREAD_COLOR), mirror;
+  ASSERT_FALSE(frame3.empty());
+  cv::flip(frame3, mirror, 1);
+  ASSERT_TRUE(cv::imwrite((image_dir / "0000000006.png").string(), mirror));
+  auto mirrored_pair = [&](const std::string& flag) {
+    const auto out = dir / ("pp" + flag);
+    const auto e = run_cli("eval-depth --kitti-dir " + (dir / "raw_mirror").string() + " --test-files " +
+                           (dir / "test.txt").string() + " --checkpoint " + (run / "ckpt_00000006.pt").string() +
+                           " --out " + out.string() + " " + flag);
+    EXPECT_EQ(e.exit_code, 0) << e.output;
+    const auto p = read_npy((out / "predictions.npy").string());
+    const int64_t h = p.shape[1], w = p.shape[2];
+    double worst = 0, scale = 0;
+    for (int64_t y = 0; y < h; ++y)
+      for (int64_t x = 0; x < w; ++x) {
+        const float a = p.data[static_cast<size_t>(y * w + x)], b = p.data[static_cast<size_t>(h * w + y * w + w - 1 - x)];
+        worst = std::max(worst, static_cast<double>(std::abs(a - b)));
+        scale = std::max(scale, static_cast<double>(std::abs(a)));
+      }
+    return worst / scale;
+  };
+  EXPECT_LT(mirrored_pair("--post-process"), 1e-4);
+  EXPECT_GT(mirrored_pair(""), 1e-3);
+  // Given depths have no mirrored prediction to blend: refused, not ignored.
+  const auto given = run_cli("eval-depth --kitti-dir " + (dir / "raw_mirror").string() + " --test-files " +
+                             (dir / "test.txt").string() + " --predictions " + (dir / "pp" / "predictions.npy").string() +
+                             " --post-process");
+  EXPECT_EQ(given.exit_code, 1) << given.output;
+  EXPECT_NE(given.output.find("--post-process runs the network on each mirrored image; given --predictions have none"),
+            std::string::npos)
+      << given.output;
   const auto ep = run_cli("eval-pose --odometry-dir " + (dir / "odom").string() + " --sequence 00 --checkpoint " +
                           (run / "ckpt_00000006.pt").string() + " --out " + (dir / "ep").string());
   ASSERT_EQ(ep.exit_code, 0) << ep.output;
@@ -288,7 +326,6 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
   // A resumed run continues the curve without repeating a step. Here the
   // picture cannot be written (a folder holds its name): a warning, and the
   // run goes on to its last checkpoint.
-  namespace fs = std::filesystem;
   fs::remove(run / "learning_curve.png");
   fs::create_directories(run / "learning_curve.png" / "in_the_way");
   const auto more = run_cli("train --config " + cfg + " --out " + run.string() + " --resume --set train.steps=8");

@@ -31,6 +31,26 @@ fs::path drive13_list(const TempDir& dir) {
   return dir / "test13.txt";
 }
 
+// Godard et al.'s blend: the mirrored image's prediction alone at the left
+// 5 % of the columns, ours alone at the right 5 %, the mean from 10 % to 90 %.
+TEST(PostProcess, BlendsTheMirroredPredictionAsGodardEtAl) {
+  torch::manual_seed(0);
+  const int64_t w = 41;
+  const auto d = torch::rand({1, 1, 3, w}) + 0.5, m = torch::rand({1, 1, 3, w}) + 0.5;
+  const auto back = m.flip({-1});
+  const auto pp = post_process_disparity(d, m);
+  ASSERT_EQ(pp.sizes(), d.sizes());
+  EXPECT_TRUE(torch::allclose(pp.select(3, 0), back.select(3, 0)));   // x = 0: the mirrored prediction
+  EXPECT_TRUE(torch::allclose(pp.select(3, 1), back.select(3, 1)));   // x = 0.025 < 0.05
+  EXPECT_TRUE(torch::allclose(pp.select(3, w - 1), d.select(3, w - 1)));
+  for (int64_t x = 5; x <= w - 6; ++x)  // x / (w - 1) in [0.1, 0.9]
+    EXPECT_TRUE(torch::allclose(pp.select(3, x), 0.5 * (d.select(3, x) + back.select(3, x)))) << x;
+  // Mirror symmetry: the mirrored image's post-processed disparity is ours mirrored.
+  EXPECT_TRUE(torch::allclose(post_process_disparity(m, d), pp.flip({-1}), 1e-6, 1e-6));
+  // A network that is already mirror-equivariant is left as it is.
+  EXPECT_TRUE(torch::allclose(post_process_disparity(d, d.flip({-1})), d, 1e-6, 1e-6));
+}
+
 TEST(EigenCrop, BoxFor375x1242) {
   const auto c = eigen_crop(375, 1242);
   EXPECT_EQ(c.y, 153);
