@@ -87,6 +87,7 @@ void visit(Config& c, Visitor& v) {
     v.choice("schedule", c.optim.schedule, kScheduleNames);
     v.field("step_size", c.optim.step_size);
     v.field("gamma", c.optim.gamma);
+    v.field("warmup_steps", c.optim.warmup_steps);
     v.field("ema_decay", c.optim.ema_decay);
   });
   v.section("train", [&] {
@@ -337,6 +338,7 @@ void Config::validate(const std::string& o) const {
   require(optim.beta2 >= 0 && optim.beta2 < 1, o, "optim.beta2", optim.beta2, "expected [0, 1)");
   require(optim.weight_decay >= 0, o, "optim.weight_decay", optim.weight_decay, "expected >= 0");
   require(optim.step_size >= 1, o, "optim.step_size", optim.step_size, "expected >= 1");
+  require(optim.warmup_steps >= 0, o, "optim.warmup_steps", optim.warmup_steps, "expected >= 0");
   require(optim.gamma > 0 && optim.gamma <= 1, o, "optim.gamma", optim.gamma, "expected (0, 1]");
   require(optim.ema_decay >= 0 && optim.ema_decay < 1, o, "optim.ema_decay", optim.ema_decay,
           "expected 0 (no weight averaging) or a decay in (0, 1), such as 0.99");

@@ -65,6 +65,7 @@ struct OptimConfig {
   Schedule schedule = Schedule::Constant;  // constant | step | cosine
   int64_t step_size = 100000;         // schedule: step
   double gamma = 0.5;                 // schedule: step
+  int64_t warmup_steps = 0;           // > 0: the rate rises linearly from lr / warmup_steps to the schedule's over these steps
   // > 0: an exponential moving average of the weights with this decay (Polyak
   // averaging) is what the held-out evaluation, validation, checkpoints'
   // networks and exported models use; training steps the raw weights. 0: off.

@@ -320,9 +320,11 @@ void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
 }
 
 double scheduled_lr(const OptimConfig& o, int64_t steps, int64_t step) {
-  if (o.schedule == Schedule::Step) return o.lr * std::pow(o.gamma, static_cast<double>(step / o.step_size));
-  if (o.schedule == Schedule::Cosine) return 0.5 * o.lr * (1 + std::cos(M_PI * static_cast<double>(step) / steps));
-  return o.lr;
+  double lr = o.lr;
+  if (o.schedule == Schedule::Step) lr = o.lr * std::pow(o.gamma, static_cast<double>(step / o.step_size));
+  if (o.schedule == Schedule::Cosine) lr = 0.5 * o.lr * (1 + std::cos(M_PI * static_cast<double>(step) / steps));
+  if (step < o.warmup_steps) lr *= static_cast<double>(step + 1) / static_cast<double>(o.warmup_steps);
+  return lr;
 }
 
 std::string latest_checkpoint(const std::string& dir) {

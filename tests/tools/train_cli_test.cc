@@ -193,7 +193,7 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
   std::ofstream(dir / "train.txt") << frames({0, 4, 8, 11});
   const auto cfg = write_config(
       dir, "data: {root: " + (dir / "data").string() + ", seq_length: 5, height: 64, width: 208, num_workers: 0}\n"
-           "model: {width_mult: 0.25}\nloss: {exp_weight: 0}\noptim: {batch_size: 2}\n"
+           "model: {width_mult: 0.25}\nloss: {exp_weight: 0}\noptim: {batch_size: 2, lr: 2.0e-4, warmup_steps: 4}\n"
            "train: {steps: 6, device: cpu, log_every: 2, checkpoint_every: 3, val_every: 0, image_every: 0}\n"
            "eval: {every: 2, kitti_dir: " + (dir / "raw").string() + ", test_files: " + (dir / "test.txt").string() +
            ", train_files: " + (dir / "train.txt").string() + ", odometry_dir: " + (dir / "odom").string() +
@@ -240,6 +240,12 @@ TEST(TrainCli, HeldOutEvaluationLogsTheLearningCurve) {
   EXPECT_EQ(metrics[1][0], "1");
   EXPECT_TRUE(metrics[1][10].empty());
   EXPECT_GT(std::stod(metrics[1][9]), 0.0);  // the predicted translation's mean length, from the first step
+  // optim.warmup_steps: 4 raises the rate linearly to optim.lr by step 4.
+  EXPECT_EQ(metrics[0][5], "lr");
+  EXPECT_NEAR(std::stod(metrics[1][5]), 0.5e-4, 1e-9);  // step 1
+  EXPECT_NEAR(std::stod(metrics[2][5]), 1.0e-4, 1e-9);  // step 2
+  EXPECT_NEAR(std::stod(metrics[3][5]), 2.0e-4, 1e-9);  // step 4
+  EXPECT_NEAR(std::stod(metrics[4][5]), 2.0e-4, 1e-9);  // step 6
   for (size_t i = 2; i < metrics.size(); ++i) {
     EXPECT_EQ(metrics[i][0], rows[i][0]);
     EXPECT_NEAR(std::stod(metrics[i][10]), std::stod(rows[i][1]), 1e-5);

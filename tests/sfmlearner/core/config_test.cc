@@ -160,6 +160,15 @@ TEST(Config, WeightAveragingDecayIsChecked) {
   EXPECT_NE(to_yaml(parse_config("optim: {ema_decay: 0.9}\n", "t.yaml")).find("ema_decay: 0.9"), std::string::npos);
 }
 
+TEST(Config, WarmUpStepsAreChecked) {
+  EXPECT_EQ(parse_config("optim: {warmup_steps: 250}\n", "t.yaml").optim.warmup_steps, 250);
+  EXPECT_EQ(parse_config("optim: {}\n", "t.yaml").optim.warmup_steps, 0);
+  const auto e = error_of("optim: {warmup_steps: -1}\n");
+  EXPECT_NE(e.find("optim.warmup_steps"), std::string::npos) << e;
+  EXPECT_NE(e.find("expected >= 0"), std::string::npos) << e;
+  EXPECT_NE(to_yaml(parse_config("optim: {warmup_steps: 30}\n", "t.yaml")).find("warmup_steps: 30"), std::string::npos);
+}
+
 // model.width was the channel multiplier's old name (data.width is pixels):
 // still read, with a warning, and written under the new name.
 TEST(Config, TheMultipliersOldNamesAreReadAndWrittenAsWidthMult) {

@@ -289,6 +289,12 @@ TEST(Trainer, LearningRateSchedules) {
   o.schedule = Schedule::Cosine;
   EXPECT_DOUBLE_EQ(scheduled_lr(o, 100, 0), 1e-3);
   EXPECT_NEAR(scheduled_lr(o, 100, 50), 5e-4, 1e-15);
+  // A linear warm-up over the first 10 steps, on top of the schedule.
+  o.warmup_steps = 10;
+  EXPECT_NEAR(scheduled_lr(o, 100, 0), 1e-4, 1e-15);
+  EXPECT_NEAR(scheduled_lr(o, 100, 4), 0.5 * 5e-4 * (1 + std::cos(M_PI * 0.04)), 1e-15);
+  EXPECT_NEAR(scheduled_lr(o, 100, 10), 0.5 * 1e-3 * (1 + std::cos(M_PI * 0.1)), 1e-15);
+  EXPECT_NEAR(scheduled_lr(o, 100, 50), 5e-4, 1e-15);
 }
 
 // bench's table and its JSON come from one list of measures: every number
