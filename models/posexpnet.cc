@@ -27,12 +27,13 @@ PoseExpNetImpl::PoseExpNetImpl(PoseExpNetOptions opts) : options(opts) {
   auto ch = [&](int64_t c) { return scaled_channels(c, options.width); };
   const int64_t n = options.num_sources;
 
+  constexpr int64_t kShifts = (2 * kCostRadiusX + 1) * (2 * kCostRadiusY + 1);
   int64_t in = 3 * (n + 1) + (options.input == PoseInput::Differences ? 3 * n : 0);
   for (size_t i = 0; i < kEncChannels.size(); ++i) {
     const int64_t c = ch(kEncChannels[i]);
     encoder.push_back(register_module("conv" + std::to_string(i + 1),
                                       conv_relu(in, c, kEncKernels[i], 2, bn)));
-    in = c;
+    in = c + (i == 0 && options.input == PoseInput::CostVolume ? kShifts * n : 0);
   }
   pose_pred = register_module("pose_pred", nn::Conv2d(nn::Conv2dOptions(in, 6 * n, 1)));
 
@@ -49,7 +50,14 @@ PoseExpNetImpl::PoseExpNetImpl(PoseExpNetOptions opts) : options(opts) {
       in = c;
     }
   }
+  if (options.input == PoseInput::CostVolume) {
+    cost_pred = register_module("cost_pred", nn::Conv2d(nn::Conv2dOptions(kShifts * n, 6 * n, 1)));
+  }
   init_weights(*this);
+  if (cost_pred) {
+    torch::NoGradGuard no_grad;
+    cost_pred->weight.zero_();
+  }
   if (options.initial_speed != 0) {
     TORCH_CHECK(options.initial_speed > 0, "PoseExpNet: initial_speed must be >= 0, got ", options.initial_speed);
     torch::NoGradGuard no_grad;
@@ -85,6 +93,22 @@ torch::Tensor apply_pose_motion(const torch::Tensor& pose, PoseMotion motion) {
   return torch::cat({t, pose.narrow(2, 3, 3)}, 2);
 }
 
+torch::Tensor photometric_cost_volume(const torch::Tensor& target, const torch::Tensor& sources) {
+  namespace F = torch::nn::functional;
+  const auto half = [](const torch::Tensor& x) {
+    return F::avg_pool2d(x, F::AvgPool2dFuncOptions(2).ceil_mode(true));
+  };
+  const auto t = half(target), s = half(sources);
+  const int64_t b = t.size(0), h = t.size(2), w = t.size(3), n = s.size(1) / 3;
+  constexpr int64_t kh = 2 * kCostRadiusY + 1, kw = 2 * kCostRadiusX + 1;
+  const auto padded = F::pad(s.reshape({b * n, 3, h, w}),
+                             F::PadFuncOptions({kCostRadiusX, kCostRadiusX, kCostRadiusY, kCostRadiusY})
+                                 .mode(torch::kReplicate));
+  // Every shift's window at once: [B N, 3 K, H W], channel-major, then the shifts row by row.
+  const auto shifted = F::unfold(padded, F::UnfoldFuncOptions({kh, kw})).view({b, n, 3, kh * kw, h, w});
+  return (shifted - t.view({b, 1, 3, 1, h, w})).abs().mean(2).reshape({b, n * kh * kw, h, w});
+}
+
 PoseExpOutput PoseExpNetImpl::forward(const torch::Tensor& target, const torch::Tensor& sources) {
   const int64_t n = options.num_sources;
   TORCH_CHECK(target.dim() == 4 && target.size(1) == 3, "PoseExpNet: target must be [B,3,H,W], got ",
@@ -97,12 +121,26 @@ PoseExpOutput PoseExpNetImpl::forward(const torch::Tensor& target, const torch::
                ? torch::cat({target, sources, sources - target.repeat({1, n, 1, 1})}, 1)
                : torch::cat({target, sources}, 1);
   std::vector<torch::Tensor> feats{x};  // input, conv1 .. conv7
-  for (auto& layer : encoder) {
-    x = layer->forward(x);
+  torch::Tensor costs;
+  for (size_t i = 0; i < encoder.size(); ++i) {
+    x = encoder[i]->forward(x);
     feats.push_back(x);
+    if (i == 0 && options.input == PoseInput::CostVolume) {
+      costs = photometric_cost_volume(target, sources);
+      x = torch::cat({x, costs}, 1);
+    }
+  }
+  auto pose = pose_pred->forward(x).mean({2, 3});
+  if (costs.defined()) {
+    // Each source's mean cost curve, standardised over its shifts: [B, N K, 1, 1].
+    const int64_t b = costs.size(0);
+    const auto curve = costs.mean({2, 3}).view({b, n, -1});
+    const auto centred = curve - curve.mean(2, true);
+    const auto standard = centred / (centred.pow(2).mean(2, true).sqrt() + 1e-3);
+    pose = pose + cost_pred->forward(standard.view({b, -1, 1, 1})).view({b, -1});
   }
   PoseExpOutput out;
-  out.pose = apply_pose_motion(kPoseScale * pose_pred->forward(x).mean({2, 3}).reshape({-1, n, 6}), options.motion);
+  out.pose = apply_pose_motion(kPoseScale * pose.reshape({-1, n, 6}), options.motion);
 
   if (options.explainability) {
     // upcnv5 .. upcnv1 are aligned to conv4 .. conv1 and the input: a no-op when

@@ -13,10 +13,29 @@ namespace sfm::models {
 // PoseExpNet's pose output is kPoseScale times its last layer's mean.
 inline constexpr double kPoseScale = 0.01;
 
-// What PoseExpNet sees: the snippet's frames (the paper's), or the frames and
+// What PoseExpNet sees: the snippet's frames (the paper's); the frames and
 // each source's difference from the target (source i - target, 3N more
-// channels), which carries the motion between them directly.
-enum class PoseInput { Frames, Differences };
+// channels at conv1); or the frames and a photometric cost volume beside
+// conv1's features: at half resolution (2 x 2 means of the frames, conv1's
+// size), for each source and each shift (dx, dy) of it by up to
+// kCostRadiusX / kCostRadiusY half-resolution pixels, the colour difference
+// |target(p) - source(p + (dx, dy))| (mean over RGB; K = (2 kCostRadiusX + 1)
+// (2 kCostRadiusY + 1), N K more channels at conv2). It is a parameter-free
+// form of FlowNetC's correlation layer (Dosovitskiy et al., ICCV 2015): the
+// global shift of a few pixels between frames that a turn makes is the shift
+// of least cost at every pixel, where stacked frames leave it to conv1 to find.
+// Its means over the image, each source's K costs standardised over the
+// shifts, also reach the pose output directly through one linear layer
+// (cost_pred, zero at the start, its output scaled as pose_pred's): the asymmetry of that curve is the global
+// shift, readable from the first step.
+enum class PoseInput { Frames, Differences, CostVolume };
+
+inline constexpr int64_t kCostRadiusX = 4;  // +-8 pixels of the frames
+inline constexpr int64_t kCostRadiusY = 1;
+
+// target [B,3,H,W], sources [B,3N,H,W] -> [B,NK,ceil(H/2),ceil(W/2)]: channel i K + ky (2 kCostRadiusX + 1) + kx
+// is source i shifted by (kx - kCostRadiusX, ky - kCostRadiusY) half-resolution pixels, its borders replicated.
+torch::Tensor photometric_cost_volume(const torch::Tensor& target, const torch::Tensor& sources);
 
 // How PoseExpNet's six numbers per source become a motion. Free: the paper's
 // (tx, ty, tz, rx, ry, rz). Vehicle: a forward-looking camera on a car, which
@@ -72,6 +91,7 @@ struct PoseExpNetImpl : torch::nn::Module {
   PoseExpNetOptions options;
   std::vector<torch::nn::Sequential> encoder;  // conv1 .. conv7
   torch::nn::Conv2d pose_pred{nullptr};
+  torch::nn::Conv2d cost_pred{nullptr};        // pose_input CostVolume: the global cost curves' path (1 x 1)
   std::vector<torch::nn::Sequential> upconvs;  // upcnv5 .. upcnv1
   std::vector<torch::nn::Conv2d> mask_preds;   // mask4 .. mask1
 };

@@ -234,12 +234,39 @@ torch::jit::Module script_posexpnet(PoseExpNet& net) {
   for (int i = 1; i <= 7; ++i) {
     e.layer("conv" + std::to_string(i), child(*net, "conv" + std::to_string(i)), "x", "x");
     e.line("f" + std::to_string(i) + " = x");
+    if (i == 1 && o.input == PoseInput::CostVolume) {  // photometric_cost_volume, line for line
+      const std::string rx = std::to_string(kCostRadiusX), ry = std::to_string(kCostRadiusY);
+      const std::string kh = std::to_string(2 * kCostRadiusY + 1), kw = std::to_string(2 * kCostRadiusX + 1);
+      e.line("t = torch.avg_pool2d(target, [2, 2], [2, 2], [0, 0], True)");
+      e.line("s = torch.avg_pool2d(sources, [2, 2], [2, 2], [0, 0], True)");
+      e.line("b = t.size(0)");
+      e.line("h = t.size(2)");
+      e.line("w = t.size(3)");
+      e.line("padded = torch.replication_pad2d(s.reshape([b * " + n + ", 3, h, w]), [" + rx + ", " + rx + ", " + ry +
+             ", " + ry + "])");
+      e.line("shifted = torch.im2col(padded, [" + kh + ", " + kw + "], [1, 1], [0, 0], [1, 1]).view([b, " + n +
+             ", 3, " + kh + " * " + kw + ", h, w])");
+      e.line("costs = (shifted - t.view([b, 1, 3, 1, h, w])).abs().mean(2).reshape([b, " + n + " * " + kh + " * " +
+             kw + ", h, w])");
+      e.line("x = torch.cat([x, costs], 1)");
+    }
   }
-  e.line("return [f0, f1, f2, f3, f4, f5, f6, f7]");
+  if (o.input == PoseInput::CostVolume) {
+    e.line("curve = costs.mean([2, 3]).view([costs.size(0), " + n + ", -1])");
+    e.line("centred = curve - curve.mean(2, True)");
+    e.line("g = (centred / (centred.pow(2).mean(2, True).sqrt() + 0.001)).view([costs.size(0), -1, 1, 1])");
+  }
+  e.line(o.input == PoseInput::CostVolume ? "return [f0, f1, f2, f3, f4, f5, f6, f7, g]"
+                                          : "return [f0, f1, f2, f3, f4, f5, f6, f7]");
   e.raw("\ndef forward(self, target, sources):\n");
   e.line("f = self.encode(target, sources)");
   e.layer("pose_pred", child(*net, "pose_pred"), "f[7]", "p");
-  e.line("p = " + num(kPoseScale) + " * p.mean([2, 3]).reshape([-1, " + n + ", 6])");
+  e.line("p = p.mean([2, 3])");
+  if (o.input == PoseInput::CostVolume) {
+    e.layer("cost_pred", child(*net, "cost_pred"), "f[8]", "c");
+    e.line("p = p + c.view([c.size(0), -1])");
+  }
+  e.line("p = " + num(kPoseScale) + " * p.reshape([-1, " + n + ", 6])");
   if (o.motion != PoseMotion::Free) {  // apply_pose_motion, line for line
     e.line("tz = p.select(2, 2)");
     if (o.motion == PoseMotion::VehicleConstantSpeed) {

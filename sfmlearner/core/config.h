@@ -41,7 +41,9 @@ struct ModelConfig {
   double pose_init_speed = 0;      // PoseExpNet starts at this forward motion per frame, network units (0: at rest)
   bool batch_norm = false;         // both networks; the reference code uses none
   bool pose_batch_norm = false;    // PoseExpNet alone with batch norm (DispNet as model.batch_norm says)
-  models::PoseInput pose_input = models::PoseInput::Frames;  // frames (the paper) | differences (frames and source - target)
+  // frames (the paper) | differences (frames and source - target) | cost_volume (frames, and beside conv1 the
+  // colour difference of the target from each source shifted by up to +-8 x +-2 pixels)
+  models::PoseInput pose_input = models::PoseInput::Frames;
   // free (the paper) | vehicle (a car's arc: translation along the axis turned half-way) | vehicle_constant_speed
   models::PoseMotion pose_motion = models::PoseMotion::Free;
   models::Align align = models::Align::Resize;  // resize (reference) | crop (PyTorch port)

@@ -15,8 +15,9 @@ namespace sfm {
 inline constexpr NameTable<models::Align, 2> kAlignNames{{{models::Align::Resize, "resize"}, {models::Align::Crop, "crop"}}};
 inline constexpr NameTable<geometry::RotationMode, 2> kRotationNames{
     {{geometry::RotationMode::Euler, "euler"}, {geometry::RotationMode::Quaternion, "quaternion"}}};
-inline constexpr NameTable<models::PoseInput, 2> kPoseInputNames{
-    {{models::PoseInput::Frames, "frames"}, {models::PoseInput::Differences, "differences"}}};
+inline constexpr NameTable<models::PoseInput, 3> kPoseInputNames{{{models::PoseInput::Frames, "frames"},
+                                                                   {models::PoseInput::Differences, "differences"},
+                                                                   {models::PoseInput::CostVolume, "cost_volume"}}};
 inline constexpr NameTable<models::PoseMotion, 3> kPoseMotionNames{{{models::PoseMotion::Free, "free"},
                                                                    {models::PoseMotion::Vehicle, "vehicle"},
                                                                    {models::PoseMotion::VehicleConstantSpeed,

@@ -384,6 +384,68 @@ TEST(PoseExpNet, DifferenceInputIsSourceMinusTarget) {
   EXPECT_LT((scripted - a).abs().max().item<double>(), 1e-6);
 }
 
+// pose_input CostVolume: at half resolution, channel i K + ky kw + kx holds
+// |target(p) - source i(p + (dx, dy))|, so a source that is the target moved by
+// (3, -1) half-resolution pixels costs nothing at that shift inside the image
+// (and not at the others); odd sizes round up as conv1's do; the exported
+// module computes the same network.
+TEST(PoseExpNet, CostVolumeFindsTheShiftBetweenFrames) {
+  torch::manual_seed(5);
+  const int64_t h = 16, w = 40, kw = 2 * kCostRadiusX + 1, k = kw * (2 * kCostRadiusY + 1);
+  // Frames made of 2 x 2 blocks, so their half-resolution means are the blocks.
+  const auto up = [](const torch::Tensor& x) { return x.repeat_interleave(2, 2).repeat_interleave(2, 3); };
+  const auto tgt = torch::rand({2, 3, h, w}) * 2 - 1;
+  // source 0: target(p) = source(p + (3, -1)), i.e. source(y, x) = target(y + 1, x - 3); source 1: random.
+  auto s0 = torch::rand({2, 3, h, w}) * 2 - 1;
+  s0.slice(2, 0, h - 1).slice(3, 3, w).copy_(tgt.slice(2, 1, h).slice(3, 0, w - 3));
+  const auto s1 = torch::rand({2, 3, h, w}) * 2 - 1;
+  const auto cv = photometric_cost_volume(up(tgt), up(torch::cat({s0, s1}, 1)));
+  ASSERT_EQ(cv.sizes(), (std::vector<int64_t>{2, 2 * k, h, w}));
+  const int64_t match = (-1 + kCostRadiusY) * kw + (3 + kCostRadiusX);
+  const auto inner = [&](const torch::Tensor& c) { return c.slice(1, 1, h).slice(2, 0, w - kCostRadiusX); };
+  EXPECT_LT(inner(cv.select(1, match)).abs().max().item<double>(), 1e-6);
+  for (int64_t j = 0; j < k; ++j) {
+    if (j != match) EXPECT_GT(inner(cv.select(1, j)).mean().item<double>(), 0.3) << j;
+  }
+  // One entry by hand: source 1 at pixel (5, 7) shifted by (-2, 1), away from the border.
+  const int64_t j = (1 + kCostRadiusY) * kw + (-2 + kCostRadiusX);
+  const double by_hand = (tgt[1].select(1, 5).select(1, 7) - s1[1].select(1, 6).select(1, 5)).abs().mean().item<double>();
+  EXPECT_NEAR(cv[1][k + j][5][7].item<double>(), by_hand, 1e-6);
+  EXPECT_EQ(photometric_cost_volume(torch::rand({1, 3, 9, 21}), torch::rand({1, 6, 9, 21})).sizes(),
+            (std::vector<int64_t>{1, 2 * k, 5, 11}));
+
+  torch::NoGradGuard no_grad;
+  PoseExpNetOptions o;
+  o.num_sources = 2;
+  o.width = 0.25;
+  o.explainability = false;
+  o.input = PoseInput::CostVolume;
+  PoseExpNet net(o);
+  const auto* conv1 = net->encoder[0]->ptr(0)->as<torch::nn::Conv2d>();
+  EXPECT_EQ(conv1->weight.size(1), 9);
+  EXPECT_EQ(net->encoder[1]->ptr(0)->as<torch::nn::Conv2d>()->weight.size(1), conv1->weight.size(0) + 2 * k);
+  // The global cost curves' path starts at zero, then moves the pose.
+  const auto t0 = torch::rand({2, 3, 64, 208}) * 2 - 1, s0b = torch::rand({2, 6, 64, 208}) * 2 - 1;
+  EXPECT_EQ(net->cost_pred->weight.abs().max().item<double>(), 0.0);
+  const auto before = net->forward(t0, s0b).pose;
+  net->cost_pred->weight.normal_(0, 0.1);
+  EXPECT_GT((net->forward(t0, s0b).pose - before).abs().max().item<double>(), 1e-3);
+  for (const auto& [bh, bw] : {std::pair<int64_t, int64_t>{64, 208}, {45, 151}}) {
+    const auto big_t = torch::rand({2, 3, bh, bw}) * 2 - 1, big_s = torch::rand({2, 6, bh, bw}) * 2 - 1;
+    const auto eager = net->forward(big_t, big_s).pose;
+    const auto scripted = round_trip(script_posexpnet(net)).forward({big_t, big_s}).toTensor();
+    EXPECT_GT(eager.abs().max().item<double>(), 1e-5);
+    EXPECT_LT((scripted - eager).abs().max().item<double>(), 1e-6);
+  }
+  // With the mask decoder too, at a size that is not a multiple of 32.
+  o.explainability = true;
+  PoseExpNet with_masks(o);
+  const auto t2 = torch::rand({1, 3, 45, 151}), s2 = torch::rand({1, 6, 45, 151});
+  const auto masks = with_masks->forward(t2, s2).exp_logits;
+  ASSERT_EQ(masks.size(), 4u);
+  EXPECT_EQ(masks[0].sizes(), (std::vector<int64_t>{1, 4, 45, 151}));
+}
+
 }  // namespace
 }  // namespace sfm::models
 

@@ -232,7 +232,10 @@ TEST(Config, EnumeratedOptionsUseTheirNameTables) {
   EXPECT_EQ(parse_config("model: {pose_input: differences}\n", "t.yaml").posexpnet_options().input,
             models::PoseInput::Differences);
   EXPECT_EQ(c.posexpnet_options().input, models::PoseInput::Frames);  // the paper's by default
-  EXPECT_NE(error_of("model: {pose_input: flow}\n").find("key 'model.pose_input': expected frames or differences, got flow"),
+  EXPECT_EQ(parse_config("model: {pose_input: cost_volume}\n", "t.yaml").posexpnet_options().input,
+            models::PoseInput::CostVolume);
+  EXPECT_NE(error_of("model: {pose_input: flow}\n")
+                .find("key 'model.pose_input': expected frames, differences or cost_volume, got flow"),
             std::string::npos);
   EXPECT_EQ(c.posexpnet_options().motion, models::PoseMotion::Free);  // the paper's by default
   EXPECT_EQ(parse_config("model: {pose_motion: vehicle_constant_speed}\n", "t.yaml").posexpnet_options().motion,
