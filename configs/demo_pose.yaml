@@ -1,4 +1,4 @@
-# sfmlearner demo, the pose model: from the depth model's DispNet, a car's arc at one speed, without automasking (docs/EXPERIMENTS.md).
+# sfmlearner demo, the pose model: from the depth model's DispNet, a car's arc at one speed, a cost volume, without automasking (docs/EXPERIMENTS.md).
 # 5-frame snippets (the pose is scored on them) at the depth model's size; data.root, train.out_dir, eval.* and,
 # with init_networks: depth, init_checkpoint (the depth run's last) are set by the demo.
 data:
@@ -13,6 +13,7 @@ model:
   disp_init: 2.5
   explainability: false
   pose_motion: vehicle_constant_speed
+  pose_input: cost_volume
 loss:
   ssim_weight: 0.85
   automask: false
