@@ -1,4 +1,4 @@
-# sfmlearner demo, the pose model: from the depth model's DispNet, a car's arc at one speed, a cost volume, without automasking (docs/EXPERIMENTS.md).
+# sfmlearner demo, the pose model: from the depth model's DispNet, a car's arc at one speed, a cost volume, frames unscaled, without automasking (docs/EXPERIMENTS.md).
 # 5-frame snippets (the pose is scored on them) at the depth model's size; data.root, train.out_dir, eval.* and,
 # with init_networks: depth, init_checkpoint (the depth run's last) are set by the demo.
 data:
@@ -7,7 +7,7 @@ data:
   width: 208
   num_workers: 0
   prefetch: 2
-  random_scale_crop: true
+  random_scale_crop: false
 model:
   width_mult: 0.25
   disp_init: 2.5
