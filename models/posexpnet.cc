@@ -27,7 +27,8 @@ PoseExpNetImpl::PoseExpNetImpl(PoseExpNetOptions opts) : options(opts) {
   auto ch = [&](int64_t c) { return scaled_channels(c, options.width); };
   const int64_t n = options.num_sources;
 
-  constexpr int64_t kShifts = (2 * kCostRadiusX + 1) * (2 * kCostRadiusY + 1);
+  TORCH_CHECK(options.cost_radius >= 1, "PoseExpNet: cost_radius must be >= 1, got ", options.cost_radius);
+  const int64_t kShifts = (2 * options.cost_radius + 1) * (2 * kCostRadiusY + 1);
   int64_t in = 3 * (n + 1) + (options.input == PoseInput::Differences ? 3 * n : 0);
   for (size_t i = 0; i < kEncChannels.size(); ++i) {
     const int64_t c = ch(kEncChannels[i]);
@@ -78,31 +79,37 @@ torch::Tensor apply_pose_motion(const torch::Tensor& pose, PoseMotion motion) {
   if (motion == PoseMotion::Free) return pose;
   TORCH_CHECK(pose.dim() == 3 && pose.size(2) == 6, "apply_pose_motion: pose must be [B,N,6], got ", pose.sizes());
   const int64_t n = pose.size(1);
-  auto tz = pose.select(2, 2);  // [B,N]
-  if (motion == PoseMotion::VehicleConstantSpeed) {
+  auto tz = pose.select(2, 2);      // [B,N]
+  auto rot = pose.narrow(2, 3, 3);  // [B,N,3]
+  if (motion == PoseMotion::VehicleConstantSpeed || motion == PoseMotion::VehicleConstantTurn) {
     std::vector<double> offsets;
     for (int64_t i = 0; i < n; ++i) offsets.push_back(static_cast<double>(source_offset(i, n)));
     const auto k = torch::tensor(offsets, pose.options());
     tz = (tz * k).sum(1, true) / (k * k).sum() * k;  // the least-squares speed, times each offset
+    if (motion == PoseMotion::VehicleConstantTurn) {
+      const auto k3 = k.view({1, n, 1});
+      rot = (rot * k3).sum(1, true) / (k * k).sum() * k3;  // the least-squares turn rate, times each offset
+    }
   }
   // The optical axis turned by half the rotation: R(rx/2, ry/2, rz/2) z with
   // R = Rx Ry Rz (geometry::euler_to_matrix) is (sin b, -sin a cos b, cos a cos b).
-  const auto a = pose.select(2, 3) * 0.5, b = pose.select(2, 4) * 0.5;
+  const auto a = rot.select(2, 0) * 0.5, b = rot.select(2, 1) * 0.5;
   const auto t = torch::stack({torch::sin(b), -torch::sin(a) * torch::cos(b), torch::cos(a) * torch::cos(b)}, 2) *
                  tz.unsqueeze(2);
-  return torch::cat({t, pose.narrow(2, 3, 3)}, 2);
+  return torch::cat({t, rot}, 2);
 }
 
-torch::Tensor photometric_cost_volume(const torch::Tensor& target, const torch::Tensor& sources) {
+torch::Tensor photometric_cost_volume(const torch::Tensor& target, const torch::Tensor& sources, int64_t radius_x,
+                                      int64_t radius_y) {
   namespace F = torch::nn::functional;
   const auto half = [](const torch::Tensor& x) {
     return F::avg_pool2d(x, F::AvgPool2dFuncOptions(2).ceil_mode(true));
   };
   const auto t = half(target), s = half(sources);
   const int64_t b = t.size(0), h = t.size(2), w = t.size(3), n = s.size(1) / 3;
-  constexpr int64_t kh = 2 * kCostRadiusY + 1, kw = 2 * kCostRadiusX + 1;
+  const int64_t kh = 2 * radius_y + 1, kw = 2 * radius_x + 1;
   const auto padded = F::pad(s.reshape({b * n, 3, h, w}),
-                             F::PadFuncOptions({kCostRadiusX, kCostRadiusX, kCostRadiusY, kCostRadiusY})
+                             F::PadFuncOptions({radius_x, radius_x, radius_y, radius_y})
                                  .mode(torch::kReplicate));
   // Every shift's window at once: [B N, 3 K, H W], channel-major, then the shifts row by row.
   const auto shifted = F::unfold(padded, F::UnfoldFuncOptions({kh, kw})).view({b, n, 3, kh * kw, h, w});
@@ -126,7 +133,7 @@ PoseExpOutput PoseExpNetImpl::forward(const torch::Tensor& target, const torch::
     x = encoder[i]->forward(x);
     feats.push_back(x);
     if (i == 0 && options.input == PoseInput::CostVolume) {
-      costs = photometric_cost_volume(target, sources);
+      costs = photometric_cost_volume(target, sources, options.cost_radius);
       x = torch::cat({x, costs}, 1);
     }
   }

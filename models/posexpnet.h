@@ -30,12 +30,13 @@ inline constexpr double kPoseScale = 0.01;
 // shift, readable from the first step.
 enum class PoseInput { Frames, Differences, CostVolume };
 
-inline constexpr int64_t kCostRadiusX = 4;  // +-8 pixels of the frames
+inline constexpr int64_t kCostRadiusX = 4;  // +-8 pixels of the frames (the default; PoseExpNetOptions::cost_radius)
 inline constexpr int64_t kCostRadiusY = 1;
 
-// target [B,3,H,W], sources [B,3N,H,W] -> [B,NK,ceil(H/2),ceil(W/2)]: channel i K + ky (2 kCostRadiusX + 1) + kx
-// is source i shifted by (kx - kCostRadiusX, ky - kCostRadiusY) half-resolution pixels, its borders replicated.
-torch::Tensor photometric_cost_volume(const torch::Tensor& target, const torch::Tensor& sources);
+// target [B,3,H,W], sources [B,3N,H,W] -> [B,NK,ceil(H/2),ceil(W/2)]: channel i K + ky (2 radius_x + 1) + kx
+// is source i shifted by (kx - radius_x, ky - radius_y) half-resolution pixels, its borders replicated.
+torch::Tensor photometric_cost_volume(const torch::Tensor& target, const torch::Tensor& sources,
+                                      int64_t radius_x = kCostRadiusX, int64_t radius_y = kCostRadiusY);
 
 // How PoseExpNet's six numbers per source become a motion. Free: the paper's
 // (tx, ty, tz, rx, ry, rz). Vehicle: a forward-looking camera on a car, which
@@ -45,7 +46,10 @@ torch::Tensor photometric_cost_volume(const torch::Tensor& target, const torch::
 // sideways as it must and tx, ty go unused. VehicleConstantSpeed: the same,
 // the snippet's tz also fitted by one speed (tz_i = k_i v, k_i the source's
 // frame offset), as the mean-odometry baseline assumes within a snippet.
-enum class PoseMotion { Free, Vehicle, VehicleConstantSpeed };
+// VehicleConstantTurn: the same, the rotation also fitted by one turn rate
+// (each of rx, ry, rz_i = k_i w), the snippet on one arc: the +-1 and +-2
+// sources pool their evidence of the turn instead of each guessing its own.
+enum class PoseMotion { Free, Vehicle, VehicleConstantSpeed, VehicleConstantTurn };
 
 struct PoseExpNetOptions {
   int64_t num_sources = 2;     // N: 2 for 3-frame snippets, 4 for 5-frame
@@ -54,6 +58,7 @@ struct PoseExpNetOptions {
   bool batch_norm = false;
   Align align = Align::Resize;  // mask decoder alignment for sizes not divisible by 32
   PoseInput input = PoseInput::Frames;
+  int64_t cost_radius = kCostRadiusX;  // the cost volume's horizontal reach, half-resolution pixels (>= 1)
   // > 0: the network starts at a constant forward motion of this many
   // network units per frame (a constant-velocity prior in the last layer's
   // t_z biases): source i, k_i frames from the target (-N/2 .. -1, 1 .. N/2),

@@ -235,8 +235,8 @@ torch::jit::Module script_posexpnet(PoseExpNet& net) {
     e.layer("conv" + std::to_string(i), child(*net, "conv" + std::to_string(i)), "x", "x");
     e.line("f" + std::to_string(i) + " = x");
     if (i == 1 && o.input == PoseInput::CostVolume) {  // photometric_cost_volume, line for line
-      const std::string rx = std::to_string(kCostRadiusX), ry = std::to_string(kCostRadiusY);
-      const std::string kh = std::to_string(2 * kCostRadiusY + 1), kw = std::to_string(2 * kCostRadiusX + 1);
+      const std::string rx = std::to_string(o.cost_radius), ry = std::to_string(kCostRadiusY);
+      const std::string kh = std::to_string(2 * kCostRadiusY + 1), kw = std::to_string(2 * o.cost_radius + 1);
       e.line("t = torch.avg_pool2d(target, [2, 2], [2, 2], [0, 0], True)");
       e.line("s = torch.avg_pool2d(sources, [2, 2], [2, 2], [0, 0], True)");
       e.line("b = t.size(0)");
@@ -269,7 +269,8 @@ torch::jit::Module script_posexpnet(PoseExpNet& net) {
   e.line("p = " + num(kPoseScale) + " * p.reshape([-1, " + n + ", 6])");
   if (o.motion != PoseMotion::Free) {  // apply_pose_motion, line for line
     e.line("tz = p.select(2, 2)");
-    if (o.motion == PoseMotion::VehicleConstantSpeed) {
+    e.line("rot = p.narrow(2, 3, 3)");
+    if (o.motion == PoseMotion::VehicleConstantSpeed || o.motion == PoseMotion::VehicleConstantTurn) {
       std::string k;
       double kk = 0;
       for (int64_t i = 0; i < o.num_sources; ++i) {
@@ -279,12 +280,16 @@ torch::jit::Module script_posexpnet(PoseExpNet& net) {
       }
       e.line("k = torch.tensor([" + k + "], dtype=p.dtype, device=p.device)");
       e.line("tz = (tz * k).sum(1, keepdim=True) / " + num(kk) + " * k");
+      if (o.motion == PoseMotion::VehicleConstantTurn) {
+        e.line("k3 = k.view([1, " + n + ", 1])");
+        e.line("rot = (rot * k3).sum(1, keepdim=True) / " + num(kk) + " * k3");
+      }
     }
-    e.line("a = p.select(2, 3) * 0.5");
-    e.line("b = p.select(2, 4) * 0.5");
+    e.line("a = rot.select(2, 0) * 0.5");
+    e.line("b = rot.select(2, 1) * 0.5");
     e.line("t = torch.stack([torch.sin(b), -torch.sin(a) * torch.cos(b), torch.cos(a) * torch.cos(b)], 2) * "
            "tz.unsqueeze(2)");
-    e.line("p = torch.cat([t, p.narrow(2, 3, 3)], 2)");
+    e.line("p = torch.cat([t, rot], 2)");
   }
   e.line("return p");
   if (o.explainability) {

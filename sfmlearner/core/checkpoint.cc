@@ -121,7 +121,7 @@ void read_network_weights(torch::serialize::InputArchive& root, const std::strin
                           models::PoseExpNet& pose_net) {
   const std::string mismatch =
       "the networks in this checkpoint do not match the config (model.width_mult, model.pose_width_mult, data.seq_length, "
-      "model.batch_norm, model.pose_batch_norm, model.pose_input, model.explainability)";
+      "model.batch_norm, model.pose_batch_norm, model.pose_input, model.cost_radius, model.explainability)";
   read_module(root, path, "disp_net", disp_net, mismatch);
   read_module(root, path, "pose_net", pose_net, mismatch);
 }

@@ -54,6 +54,7 @@ void visit(Config& c, Visitor& v) {
     v.field("batch_norm", c.model.batch_norm);
     v.field("pose_batch_norm", c.model.pose_batch_norm);
     v.choice("pose_input", c.model.pose_input, kPoseInputNames);
+    v.field("cost_radius", c.model.cost_radius);
     v.choice("pose_motion", c.model.pose_motion, kPoseMotionNames);
     v.field("disp_init", c.model.disp_init);
     v.field("pose_init_speed", c.model.pose_init_speed);
@@ -314,6 +315,8 @@ void Config::validate(const std::string& o) const {
           "expected 0 (model.width_mult) or a multiplier in (0, 4]");
   require(model.disp_init == 0 || (model.disp_init > 0.01 && model.disp_init < 10.01), o, "model.disp_init",
           model.disp_init, "expected 0 (the reference's zero bias) or a disparity in (0.01, 10.01)");
+  require(model.cost_radius >= 1 && model.cost_radius <= 16, o, "model.cost_radius", model.cost_radius,
+          "expected 1..16 (half-resolution pixels)");
   require(model.pose_init_speed >= 0 && model.pose_init_speed <= 1, o, "model.pose_init_speed", model.pose_init_speed,
           "expected 0 (the reference's zero biases) or a forward motion per frame in (0, 1] network units");
   require(loss.smooth_weight >= 0, o, "loss.smooth_weight", loss.smooth_weight, "expected >= 0");
@@ -399,6 +402,7 @@ models::PoseExpNetOptions Config::posexpnet_options() const {
   o.batch_norm = model.batch_norm || model.pose_batch_norm;
   o.align = model.align;
   o.input = model.pose_input;
+  o.cost_radius = model.cost_radius;
   o.motion = model.pose_motion;
   o.initial_speed = model.pose_init_speed;
   return o;

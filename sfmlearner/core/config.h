@@ -44,7 +44,9 @@ struct ModelConfig {
   // frames (the paper) | differences (frames and source - target) | cost_volume (frames, and beside conv1 the
   // colour difference of the target from each source shifted by up to +-8 x +-2 pixels)
   models::PoseInput pose_input = models::PoseInput::Frames;
+  int64_t cost_radius = models::kCostRadiusX;  // pose_input cost_volume: its horizontal reach, +-2 cost_radius pixels
   // free (the paper) | vehicle (a car's arc: translation along the axis turned half-way) | vehicle_constant_speed
+  // (one speed per snippet) | vehicle_constant_turn (one speed and one turn rate per snippet)
   models::PoseMotion pose_motion = models::PoseMotion::Free;
   models::Align align = models::Align::Resize;  // resize (reference) | crop (PyTorch port)
   bool explainability = true;      // predict explainability masks (lambda_e > 0 to use them)

@@ -18,10 +18,11 @@ inline constexpr NameTable<geometry::RotationMode, 2> kRotationNames{
 inline constexpr NameTable<models::PoseInput, 3> kPoseInputNames{{{models::PoseInput::Frames, "frames"},
                                                                    {models::PoseInput::Differences, "differences"},
                                                                    {models::PoseInput::CostVolume, "cost_volume"}}};
-inline constexpr NameTable<models::PoseMotion, 3> kPoseMotionNames{{{models::PoseMotion::Free, "free"},
-                                                                   {models::PoseMotion::Vehicle, "vehicle"},
-                                                                   {models::PoseMotion::VehicleConstantSpeed,
-                                                                    "vehicle_constant_speed"}}};
+inline constexpr NameTable<models::PoseMotion, 4> kPoseMotionNames{
+    {{models::PoseMotion::Free, "free"},
+     {models::PoseMotion::Vehicle, "vehicle"},
+     {models::PoseMotion::VehicleConstantSpeed, "vehicle_constant_speed"},
+     {models::PoseMotion::VehicleConstantTurn, "vehicle_constant_turn"}}};
 inline constexpr NameTable<losses::Smoothness, 2> kSmoothnessNames{
     {{losses::Smoothness::SecondOrder, "second_order"}, {losses::Smoothness::EdgeAwareFirstOrder, "edge_aware"}}};
 inline constexpr NameTable<geometry::Padding, 2> kPaddingNames{

@@ -160,6 +160,26 @@ TEST(PoseExpNet, VehicleMotionPutsTheCameraOnTheArc) {
   const auto tz_cs = cs.narrow(2, 0, 3).norm(2, 2) * torch::sign(cs.select(2, 2));
   EXPECT_LT((tz_cs - v.unsqueeze(1) * k).abs().max().item<double>(), 1e-6);
   EXPECT_TRUE(torch::equal(cs.narrow(2, 3, 3), raw.narrow(2, 3, 3)));
+  // Constant turn: the same speed, and each rotation r_i = k_i w with w the
+  // least-squares fit of the raw rotations; the translation turned by it.
+  const auto ct = apply_pose_motion(raw, PoseMotion::VehicleConstantTurn);
+  const auto w = (raw.narrow(2, 3, 3) * k.view({1, 4, 1})).sum(1, true) / 10.0;  // [B,1,3]
+  EXPECT_LT((ct.narrow(2, 3, 3) - w * k.view({1, 4, 1})).abs().max().item<double>(), 1e-6);
+  const auto tz_ct = ct.narrow(2, 0, 3).norm(2, 2) * torch::sign(ct.select(2, 2));
+  EXPECT_LT((tz_ct - v.unsqueeze(1) * k).abs().max().item<double>(), 1e-6);
+  const auto axis_ct = geometry::euler_to_matrix(ct.narrow(2, 3, 3).reshape({-1, 3}) * 0.5).select(2, 2).view({3, 4, 3});
+  EXPECT_LT((ct.narrow(2, 0, 3) - axis_ct * tz_ct.unsqueeze(2)).abs().max().item<double>(), 1e-6);
+  // A snippet already on one arc is left as it is.
+  auto arc = torch::zeros({1, 4, 6});
+  for (int i = 0; i < 4; ++i) {
+    arc[0][i][2] = -0.5 * k[i].item<double>();
+    arc[0][i][4] = 0.03 * k[i].item<double>();
+  }
+  EXPECT_LT((apply_pose_motion(arc, PoseMotion::VehicleConstantTurn) - apply_pose_motion(arc, PoseMotion::Vehicle))
+                .abs()
+                .max()
+                .item<double>(),
+            1e-6);
 }
 
 TEST(PoseExpNet, ShapesAndMasksAt128x416) {
@@ -315,13 +335,16 @@ TEST(Script, OptimizedDispNetMatchesEagerAtAnySize) {
 }
 
 TEST(Script, PoseExpNetMatchesEagerPoseAndMask) {
-  for (int variant = 0; variant < 4; ++variant) {
+  for (int variant = 0; variant < 5; ++variant) {
     const bool bn = variant == 1;
     PoseExpNetOptions o;
     o.num_sources = 4;
     o.width = 0.25;
     o.batch_norm = bn;
-    o.motion = variant == 2 ? PoseMotion::Vehicle : variant == 3 ? PoseMotion::VehicleConstantSpeed : PoseMotion::Free;
+    o.motion = variant == 2   ? PoseMotion::Vehicle
+               : variant == 3 ? PoseMotion::VehicleConstantSpeed
+               : variant == 4 ? PoseMotion::VehicleConstantTurn
+                              : PoseMotion::Free;
     PoseExpNet net(o);
     randomise(net);
     net->eval();
@@ -444,6 +467,43 @@ TEST(PoseExpNet, CostVolumeFindsTheShiftBetweenFrames) {
   const auto masks = with_masks->forward(t2, s2).exp_logits;
   ASSERT_EQ(masks.size(), 4u);
   EXPECT_EQ(masks[0].sizes(), (std::vector<int64_t>{1, 4, 45, 151}));
+}
+
+// model.cost_radius widens the volume: a shift of 6 half-resolution pixels,
+// beyond the default reach of 4, is the wider volume's zero-cost channel, and
+// the network and its TorchScript export take the wider volume alike.
+TEST(PoseExpNet, WiderCostVolumeReachesLargerTurns) {
+  torch::manual_seed(6);
+  const int64_t h = 8, w = 40, r = 7, kw = 2 * r + 1, k = kw * (2 * kCostRadiusY + 1);
+  const auto up = [](const torch::Tensor& x) { return x.repeat_interleave(2, 2).repeat_interleave(2, 3); };
+  const auto tgt = torch::rand({1, 3, h, w}) * 2 - 1;
+  auto src = torch::rand({1, 3, h, w}) * 2 - 1;
+  src.slice(3, 6, w).copy_(tgt.slice(3, 0, w - 6));  // target(p) = source(p + (6, 0))
+  const auto cv = photometric_cost_volume(up(tgt), up(src), r);
+  ASSERT_EQ(cv.sizes(), (std::vector<int64_t>{1, k, h, w}));
+  const auto inner = cv.slice(3, 0, w - r).mean({0, 2, 3});  // [K]
+  EXPECT_EQ(inner.argmin().item<int64_t>(), kCostRadiusY * kw + 6 + r);
+  EXPECT_LT(inner[kCostRadiusY * kw + 6 + r].item<double>(), 1e-6);
+  // The default volume has no channel for it: its best shift costs as a random one.
+  const auto narrow = photometric_cost_volume(up(tgt), up(src)).slice(3, 0, w - kCostRadiusX).mean({0, 2, 3});
+  EXPECT_GT(narrow.min().item<double>(), 0.3);
+
+  torch::NoGradGuard no_grad;
+  PoseExpNetOptions o;
+  o.num_sources = 4;
+  o.width = 0.25;
+  o.explainability = false;
+  o.input = PoseInput::CostVolume;
+  o.cost_radius = r;
+  PoseExpNet net(o);
+  EXPECT_EQ(net->cost_pred->weight.size(1), 4 * k);
+  net->cost_pred->weight.normal_(0, 0.1);
+  const auto t = torch::rand({2, 3, 64, 208}) * 2 - 1, s = torch::rand({2, 12, 64, 208}) * 2 - 1;
+  const auto eager = net->forward(t, s).pose;
+  const auto scripted = round_trip(script_posexpnet(net)).forward({t, s}).toTensor();
+  EXPECT_LT((scripted - eager).abs().max().item<double>(), 1e-6);
+  o.cost_radius = 0;
+  EXPECT_THROW(PoseExpNet{o}, c10::Error);
 }
 
 }  // namespace

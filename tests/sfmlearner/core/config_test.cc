@@ -234,17 +234,24 @@ TEST(Config, EnumeratedOptionsUseTheirNameTables) {
   EXPECT_EQ(c.posexpnet_options().input, models::PoseInput::Frames);  // the paper's by default
   EXPECT_EQ(parse_config("model: {pose_input: cost_volume}\n", "t.yaml").posexpnet_options().input,
             models::PoseInput::CostVolume);
+  EXPECT_EQ(c.posexpnet_options().cost_radius, models::kCostRadiusX);
+  EXPECT_EQ(parse_config("model: {pose_input: cost_volume, cost_radius: 8}\n", "t.yaml").posexpnet_options().cost_radius,
+            8);
+  EXPECT_NE(error_of("model: {cost_radius: 0}\n").find("key 'model.cost_radius'"), std::string::npos);
+  EXPECT_NE(error_of("model: {cost_radius: 17}\n").find("expected 1..16"), std::string::npos);
   EXPECT_NE(error_of("model: {pose_input: flow}\n")
                 .find("key 'model.pose_input': expected frames, differences or cost_volume, got flow"),
             std::string::npos);
   EXPECT_EQ(c.posexpnet_options().motion, models::PoseMotion::Free);  // the paper's by default
   EXPECT_EQ(parse_config("model: {pose_motion: vehicle_constant_speed}\n", "t.yaml").posexpnet_options().motion,
             models::PoseMotion::VehicleConstantSpeed);
+  EXPECT_EQ(parse_config("model: {pose_motion: vehicle_constant_turn}\n", "t.yaml").posexpnet_options().motion,
+            models::PoseMotion::VehicleConstantTurn);
   EXPECT_NE(error_of("model: {pose_motion: vehicle, rotation: quaternion}\n")
                 .find("key 'model.pose_motion'"),
             std::string::npos);
   EXPECT_NE(error_of("model: {pose_motion: car}\n")
-                .find("key 'model.pose_motion': expected free, vehicle or vehicle_constant_speed, got car"),
+                .find("key 'model.pose_motion': expected free, vehicle, vehicle_constant_speed or vehicle_constant_turn, got car"),
             std::string::npos);
   const auto d = parse_config("optim: {schedule: cosine}\ndata: {on_bad_sample: skip}\n"
                               "train: {dist_backend: gloo, oracle: depth}\n", "t.yaml");
