@@ -1,4 +1,4 @@
-# sfmlearner demo, the pose model: from the depth model's DispNet, a car's arc at one speed, a cost volume, frames unscaled, without automasking (docs/EXPERIMENTS.md).
+# sfmlearner demo, the pose model: from the depth model's DispNet, a car's arc at one speed, a cost volume reaching +-16 pixels, frames unscaled, without automasking (docs/EXPERIMENTS.md).
 # 5-frame snippets (the pose is scored on them) at the depth model's size; data.root, train.out_dir, eval.* and,
 # with init_networks: depth, init_checkpoint (the depth run's last) are set by the demo.
 data:
@@ -14,6 +14,7 @@ model:
   explainability: false
   pose_motion: vehicle_constant_speed
   pose_input: cost_volume
+  cost_radius: 8
 loss:
   ssim_weight: 0.85
   automask: false

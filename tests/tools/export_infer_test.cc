@@ -44,8 +44,10 @@ class ExportInfer : public ::testing::Test {
     const auto cfg = *dir_ / "config.yaml";
     std::ofstream(cfg) << "data: {root: " << (*dir_ / "data").string()
                        << ", seq_length: 5, height: 64, width: 192, num_workers: 0}\n"
-                          // The richest PoseExpNet to export: the mask decoder and the cost volume's two paths.
-                          "model: {width_mult: 0.25, explainability: true, pose_input: cost_volume}\n"
+                          // The richest PoseExpNet to export: the mask decoder, the cost volume's two paths
+                          // at a reach other than the default, and a motion model.
+                          "model: {width_mult: 0.25, explainability: true, pose_input: cost_volume, cost_radius: 6, "
+                          "pose_motion: vehicle_constant_turn}\n"
                           "optim: {batch_size: 2, lr: 0.001}\n"
                           "train: {steps: 6, device: cpu, log_every: 3, val_every: 0, checkpoint_every: 6, "
                           "image_every: 0}\n";
