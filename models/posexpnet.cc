@@ -85,10 +85,11 @@ torch::Tensor apply_pose_motion(const torch::Tensor& pose, PoseMotion motion) {
     std::vector<double> offsets;
     for (int64_t i = 0; i < n; ++i) offsets.push_back(static_cast<double>(source_offset(i, n)));
     const auto k = torch::tensor(offsets, pose.options());
-    tz = (tz * k).sum(1, true) / (k * k).sum() * k;  // the least-squares speed, times each offset
+    const auto kk = (k * k).sum();
+    tz = (tz * k).sum(1, true) / kk * k;  // the least-squares speed, times each offset
     if (motion == PoseMotion::VehicleConstantTurn) {
       const auto k3 = k.view({1, n, 1});
-      rot = (rot * k3).sum(1, true) / (k * k).sum() * k3;  // the least-squares turn rate, times each offset
+      rot = (rot * k3).sum(1, true) / kk * k3;  // the least-squares turn rate, times each offset
     }
   }
   // The optical axis turned by half the rotation: R(rx/2, ry/2, rz/2) z with
