@@ -1,16 +1,18 @@
-# sfmlearner demo, the depth model: 3-frame snippets, as the paper's, sized for two CPU cores (its runs: docs/EXPERIMENTS.md).
+# sfmlearner demo, the depth model: 5-frame snippets (the pose model's), sized for two CPU cores, its PoseExpNet given the cost volume, frames unscaled (its runs: docs/EXPERIMENTS.md §26).
 # data.root, train.out_dir and eval.* (the held-out drive and sequence, every 250 steps) are set by the demo.
 data:
-  seq_length: 3
+  seq_length: 5
   height: 64
   width: 208
   num_workers: 0
   prefetch: 2
-  random_scale_crop: true
+  random_scale_crop: false
 model:
   width_mult: 0.25
   disp_init: 2.5
   explainability: false
+  pose_input: cost_volume
+  cost_radius: 8
 loss:
   ssim_weight: 0.85
   automask: true
@@ -22,11 +24,11 @@ optim:
   batch_size: 4
   lr: 5.0e-4
   schedule: step
-  step_size: 4000
+  step_size: 3000
   gamma: 0.1
   ema_decay: 0.99
 train:
-  steps: 5000
+  steps: 3500
   seed: 0
   device: auto
   log_every: 50

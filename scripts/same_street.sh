@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Is the synthetic world as learnable as a street? The real-drive protocol on
-# either world: train on the 3-frame snippets of frames 0..99 of one drive
+# either world: train on the snippets (of configs/demo.yaml's length) of frames 0..99 of one drive
 # (the synthetic world's held-out drive, seed 1000, or the real KITTI drive
 # 0013 in ../shared/data), score its frames 100, 105, ..., 140 every 250 steps
 # against the mean-depth map of frames 0, 5, ..., 95 (Eigen protocol).
@@ -31,12 +31,13 @@ case "$world" in
 esac
 height=$(awk '/^data:/{d=1} d && /height:/{print $2; exit}' configs/demo.yaml)
 width=$(awk '/^data:/{d=1} d && /width:/{print $2; exit}' configs/demo.yaml)
+seq_length=$(awk '/^data:/{d=1} d && /seq_length:/{print $2; exit}' configs/demo.yaml)
 for a in "$@"; do  # a size given as an override prepares the snippets at that size
-  case "$a" in data.height=*) height=${a#*=} ;; data.width=*) width=${a#*=} ;; esac
+  case "$a" in data.height=*) height=${a#*=} ;; data.width=*) width=${a#*=} ;; data.seq_length=*) seq_length=${a#*=} ;; esac
 done
-$B prepare --input "$root" --output "$out/prep" --seq-length 3 --cameras 2 --height "$height" --width "$width" \
+$B prepare --input "$root" --output "$out/prep" --seq-length "$seq_length" --cameras 2 --height "$height" --width "$width" \
   "${static[@]}" > "$out/prep.log" 2>&1
-for f in train val; do awk '$2 + 0 <= 98' "$out/prep/$f.txt" > "$out/t" && mv "$out/t" "$out/prep/$f.txt"; done
+for f in train val; do awk -v last=$((99 - (seq_length - 1) / 2)) '$2 + 0 <= last' "$out/prep/$f.txt" > "$out/t" && mv "$out/t" "$out/prep/$f.txt"; done
 seq 100 5 140 | xargs -I{} printf "2011_09_26/$drive/image_02/data/%010d.png\n" {} > "$out/test.txt"
 seq 0 5 95 | xargs -I{} printf "2011_09_26/$drive/image_02/data/%010d.png\n" {} > "$out/train.txt"
 sets=()

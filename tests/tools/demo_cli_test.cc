@@ -99,13 +99,15 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   EXPECT_NE(j["training_pose"]["config"].get<std::string>().find("demo_pose.yaml"), std::string::npos);
   EXPECT_FALSE(fs::exists(dir / "demo/models/pose_run"));
   // The pose run's DispNet starts from the depth run's last (demo_pose.yaml: init_networks: depth),
-  // on its own 5-frame snippets beside the depth model's 3-frame ones.
+  // on the depth run's snippets: both models are 5-frame, so they are prepared once.
   const auto pose_run_config = read_text_file((dir / "demo/run_pose/config.yaml").string());
   EXPECT_NE(pose_run_config.find("init_checkpoint: " + (dir / "demo/run/ckpt_00000060.pt").string()), std::string::npos)
       << pose_run_config;
   EXPECT_NE(pose_run_config.find("init_networks: depth"), std::string::npos) << pose_run_config;
   EXPECT_NE(r.output.find("the pose run starts its DispNet from"), std::string::npos) << r.output;
-  EXPECT_TRUE(fs::exists(dir / "demo/prepared_pose/train.txt"));
+  EXPECT_NE(pose_run_config.find("root: " + (dir / "demo/prepared").string() + "\n"), std::string::npos)
+      << pose_run_config;
+  EXPECT_FALSE(fs::exists(dir / "demo/prepared_pose"));
   EXPECT_NEAR(curve.back()["ate"].get<double>(), j["pose"]["ate_mean"].get<double>(), 1e-4);
   const auto pose_curve = read_text_file((dir / "demo/run_pose/heldout.csv").string());
   const auto depth_run_curve = read_text_file((dir / "demo/run/heldout.csv").string());
