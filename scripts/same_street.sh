@@ -29,9 +29,8 @@ case "$world" in
     root=../shared/data/kitti_raw; drive=2011_09_26_drive_0013_sync; static=()
     [ -d "$root/2011_09_26/$drive" ] || { echo "same_street.sh: $root/2011_09_26/$drive not found" >&2; exit 1; } ;;
 esac
-height=$(awk '/^data:/{d=1} d && /height:/{print $2; exit}' configs/demo.yaml)
-width=$(awk '/^data:/{d=1} d && /width:/{print $2; exit}' configs/demo.yaml)
-seq_length=$(awk '/^data:/{d=1} d && /seq_length:/{print $2; exit}' configs/demo.yaml)
+demo_data_key() { awk -v key="$1:" '/^data:/{d=1} d && $1 == key {print $2; exit}' configs/demo.yaml; }
+height=$(demo_data_key height) width=$(demo_data_key width) seq_length=$(demo_data_key seq_length)
 for a in "$@"; do  # a size given as an override prepares the snippets at that size
   case "$a" in data.height=*) height=${a#*=} ;; data.width=*) width=${a#*=} ;; data.seq_length=*) seq_length=${a#*=} ;; esac
 done
