@@ -6,11 +6,22 @@ include(GoogleTest)
 # with a reason where it is absent.
 get_filename_component(SFM_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" ABSOLUTE)
 
-# sfm_test(name LIBS libs... SOURCES files... [TIMEOUT seconds])
+# One intra-op thread per test: the suite runs `ctest -j 2` on two cores, and two
+# processes of two OpenMP threads each (libgomp spins while it waits) ran a
+# training step 4 x slower than one thread each (docs/EXPERIMENTS.md E247). A
+# test that wants more passes --threads.
+set(SFM_TEST_ENV "OMP_NUM_THREADS=1")
+
+# sfm_test(name LIBS libs... SOURCES files... [TIMEOUT seconds] [COST n])
+# COST orders a parallel run (higher first), so the long tests start at once
+# and the short ones fill the other core beside them.
 function(sfm_test name)
-  cmake_parse_arguments(T "" "TIMEOUT" "LIBS;SOURCES" ${ARGN})
+  cmake_parse_arguments(T "" "TIMEOUT;COST" "LIBS;SOURCES" ${ARGN})
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 900)
+  endif()
+  if(NOT T_COST)
+    set(T_COST 0)
   endif()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} Eigen3::Eigen GTest::gtest GTest::gtest_main)
@@ -20,7 +31,8 @@ function(sfm_test name)
     SFM_BINARY_DIR="${PROJECT_BINARY_DIR}"
     $<$<TARGET_EXISTS:sfmlearner_cli>:SFM_CLI="$<TARGET_FILE:sfmlearner_cli>">)
   sfm_target_defaults(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${T_TIMEOUT})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+    PROPERTIES TIMEOUT ${T_TIMEOUT} COST ${T_COST} ENVIRONMENT "${SFM_TEST_ENV}")
 endfunction()
 
 # The core tests need LibTorch alone (they run on a GPU machine's CUDA build too).
@@ -39,9 +51,9 @@ if(SFM_BUILD_APP)
   sfm_test(tensorboard_test LIBS sfmlearner SOURCES sfmlearner/io/tensorboard_test.cc)
   sfm_test(trainer_test LIBS sfmlearner SOURCES sfmlearner/train/trainer_test.cc)
   sfm_test(cli_test LIBS sfmlearner SOURCES tools/cli_test.cc)
-  sfm_test(demo_cli_test LIBS sfmlearner SOURCES tools/demo_cli_test.cc)
-  # The demo's own world and recipe for 1500 steps: about 10 minutes on 2 cores.
-  sfm_test(demo_learning_test LIBS sfmlearner SOURCES tools/demo_learning_test.cc TIMEOUT 2400)
+  sfm_test(demo_cli_test LIBS sfmlearner SOURCES tools/demo_cli_test.cc TIMEOUT 1800 COST 500)
+  # The demo's own world and recipe for 1500 steps, on one thread.
+  sfm_test(demo_learning_test LIBS sfmlearner SOURCES tools/demo_learning_test.cc TIMEOUT 2400 COST 1000)
   sfm_test(train_cli_test LIBS sfmlearner SOURCES tools/train_cli_test.cc)
   sfm_test(export_infer_test LIBS sfmlearner SOURCES tools/export_infer_test.cc)
   sfm_test(install_test LIBS sfmlearner SOURCES tools/install_test.cc)
@@ -85,5 +97,6 @@ if(TARGET sfmlearner_cli)
       grep -q 'train.max_seconds (0 s) spent at step' '${SFM_GPU_TINY}.log'
       grep -q 'gpu_train.sh: .* s in all on cpu' '${SFM_GPU_TINY}.log'"
     WORKING_DIRECTORY "${PROJECT_SOURCE_DIR}")
-  set_tests_properties(GpuTrainScript.RunsOnTheCpuWithinItsBudget PROPERTIES TIMEOUT 600)
+  set_tests_properties(GpuTrainScript.RunsOnTheCpuWithinItsBudget PROPERTIES TIMEOUT 600 COST 200
+    ENVIRONMENT "${SFM_TEST_ENV}")
 endif()

@@ -51,7 +51,7 @@ class ExportInfer : public ::testing::Test {
                           "optim: {batch_size: 2, lr: 0.001}\n"
                           "train: {steps: 6, device: cpu, log_every: 3, val_every: 0, checkpoint_every: 6, "
                           "image_every: 0}\n";
-    const auto r = run_cli("--threads 2 train --config " + cfg.string() + " --out " + (*dir_ / "run").string() +
+    const auto r = run_cli("train --config " + cfg.string() + " --out " + (*dir_ / "run").string() +
                            " --no-progress");
     ASSERT_EQ(r.exit_code, 0) << r.output;
     checkpoint_ = new std::string((*dir_ / "run" / "ckpt_00000006.pt").string());
@@ -274,12 +274,12 @@ TEST(ExportFineTuned, QuaternionModelWhoseParentMovedExportsAndDecodesAsTrained)
                         << (init.empty() ? "" : ", init_checkpoint: " + init) << "}\n";
     return path.string();
   };
-  const auto parent = run_cli("--threads 2 train --config " + config("parent", "") + " --out " +
+  const auto parent = run_cli("train --config " + config("parent", "") + " --out " +
                               (dir / "parent").string() + " --no-progress");
   ASSERT_EQ(parent.exit_code, 0) << parent.output;
   fs::create_directories(dir / "moved");
   fs::rename(dir / "parent" / "ckpt_00000002.pt", dir / "moved" / "parent.pt");
-  const auto child = run_cli("--threads 2 train --config " + config("child", (dir / "moved" / "parent.pt").string()) +
+  const auto child = run_cli("train --config " + config("child", (dir / "moved" / "parent.pt").string()) +
                              " --out " + (dir / "child").string() + " --no-progress");
   ASSERT_EQ(child.exit_code, 0) << child.output;
   fs::remove_all(dir / "moved");  // the run it started from is gone

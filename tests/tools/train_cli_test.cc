@@ -59,7 +59,7 @@ TEST(TrainCli, PhotometricLossFallsWithinAFewHundredSteps) {
                                          "optim: {batch_size: 4, lr: 0.001}\n"
                                          "train: {steps: 250, device: cpu, log_every: 25, val_every: 125, "
                                          "checkpoint_every: 125, image_every: 125}\n");
-  const auto r = run_cli("--threads 2 train --config " + cfg + " --out " + (dir / "run").string() + " --no-progress");
+  const auto r = run_cli("train --config " + cfg + " --out " + (dir / "run").string() + " --no-progress");
   ASSERT_EQ(r.exit_code, 0) << r.output;
   const auto col = photometric_column(dir / "run" / "metrics.csv");
   ASSERT_EQ(col.size(), 11u);  // step 1 (the untrained networks), then every 25 steps
