@@ -1,7 +1,7 @@
-# sfmlearner demo, the depth model: 5-frame snippets (the pose model's), sized for two CPU cores, its PoseExpNet given the cost volume, frames unscaled (its runs: docs/EXPERIMENTS.md §26).
+# sfmlearner demo, the depth model: 7-frame snippets, sized for two CPU cores, its PoseExpNet given the cost volume, frames unscaled (its runs: docs/EXPERIMENTS.md §26-27).
 # data.root, train.out_dir and eval.* (the held-out drive and sequence, every 250 steps) are set by the demo.
 data:
-  seq_length: 5
+  seq_length: 7
   height: 64
   width: 208
   num_workers: 0

@@ -99,15 +99,15 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   EXPECT_NE(j["training_pose"]["config"].get<std::string>().find("demo_pose.yaml"), std::string::npos);
   EXPECT_FALSE(fs::exists(dir / "demo/models/pose_run"));
   // The pose run's DispNet starts from the depth run's last (demo_pose.yaml: init_networks: depth),
-  // on the depth run's snippets: both models are 5-frame, so they are prepared once.
+  // on 5-frame snippets of its own beside the depth run's 7-frame ones.
   const auto pose_run_config = read_text_file((dir / "demo/run_pose/config.yaml").string());
   EXPECT_NE(pose_run_config.find("init_checkpoint: " + (dir / "demo/run/ckpt_00000060.pt").string()), std::string::npos)
       << pose_run_config;
   EXPECT_NE(pose_run_config.find("init_networks: depth"), std::string::npos) << pose_run_config;
   EXPECT_NE(r.output.find("the pose run starts its DispNet from"), std::string::npos) << r.output;
-  EXPECT_NE(pose_run_config.find("root: " + (dir / "demo/prepared").string() + "\n"), std::string::npos)
+  EXPECT_NE(pose_run_config.find("root: " + (dir / "demo/prepared_pose").string() + "\n"), std::string::npos)
       << pose_run_config;
-  EXPECT_FALSE(fs::exists(dir / "demo/prepared_pose"));
+  EXPECT_NE(read_text_file((dir / "demo/run/config.yaml").string()).find("seq_length: 7\n"), std::string::npos);
   EXPECT_NEAR(curve.back()["ate"].get<double>(), j["pose"]["ate_mean"].get<double>(), 1e-4);
   const auto pose_curve = read_text_file((dir / "demo/run_pose/heldout.csv").string());
   const auto depth_run_curve = read_text_file((dir / "demo/run/heldout.csv").string());
@@ -132,40 +132,48 @@ TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   EXPECT_EQ(k["training"]["start_step"].get<int>(), 0);
 }
 
-// A 3-frame depth model beside the 5-frame pose model (the paper's two
-// lengths): each run trains on its own snippets, prepared once each, and the
-// pose run's DispNet still starts from the depth run's.
-TEST(DemoCli, AThreeFrameDepthRunPreparesItsOwnSnippetsBesideThePoseRuns) {
-  sfm::testing::TempDir dir;
-  const auto r = sfm::testing::run_cli(
-      "demo --out " + (dir / "demo").string() + " --config " + SFM_SOURCE_DIR +
-      "/configs/demo.yaml --train-drives 1 --frames 30 --test-frames 20 --odometry-frames 20 --image-width 416 "
-      "--image-height 128 --set data.seq_length=3 --pose-set data.seq_length=5 --set train.steps=10 "
-      "--pose-set train.steps=10 --set data.height=64 --set data.width=208 --set train.val_every=0 "
-      "--set train.checkpoint_every=10 --set train.image_every=0 --pose-set train.checkpoint_every=10");
-  ASSERT_EQ(r.exit_code, 0) << r.output;
-  const auto depth_config = read_text_file((dir / "demo/run/config.yaml").string());
-  const auto pose_config = read_text_file((dir / "demo/run_pose/config.yaml").string());
-  EXPECT_NE(depth_config.find("root: " + (dir / "demo/prepared").string() + "\n"), std::string::npos) << depth_config;
-  EXPECT_NE(depth_config.find("seq_length: 3\n"), std::string::npos) << depth_config;
-  EXPECT_NE(pose_config.find("root: " + (dir / "demo/prepared_pose").string() + "\n"), std::string::npos)
-      << pose_config;
-  EXPECT_NE(pose_config.find("seq_length: 5\n"), std::string::npos) << pose_config;
-  EXPECT_NE(pose_config.find("init_checkpoint: " + (dir / "demo/run/ckpt_00000010.pt").string()), std::string::npos)
-      << pose_config;
-  // Each snippet folder holds its own length: 3 frames side by side, or 5.
-  const auto width_of_a_snippet = [&](const char* prepared) {
-    for (const auto& e : fs::recursive_directory_iterator(dir / "demo" / prepared))
-      if (e.path().extension() == ".jpg") return cv::imread(e.path().string(), cv::IMREAD_COLOR).cols;
-    return 0;
-  };
-  EXPECT_EQ(width_of_a_snippet("prepared"), 3 * 208);
-  EXPECT_EQ(width_of_a_snippet("prepared_pose"), 5 * 208);
-  const auto j = nlohmann::json::parse(read_text_file((dir / "demo/results.json").string()));
-  EXPECT_EQ(j["training"]["end_step"].get<int>(), 10);
-  EXPECT_EQ(j["training_pose"]["end_step"].get<int>(), 10);
-  EXPECT_EQ(j["pose"]["snippets"].get<int>(), 16);  // 5-frame snippets of the 20-frame sequence
-  EXPECT_EQ(j["depth"]["images"].get<int>(), 4);
+// A depth model of another length than the pose model's 5 (3: the paper's
+// two lengths) trains on snippets of its own, prepared once each; one of the
+// same length shares the pose run's. Either way the pose run's DispNet starts
+// from the depth run's.
+TEST(DemoCli, EachRunTrainsOnSnippetsOfItsOwnLengthPreparedOnce) {
+  for (const int length : {3, 5}) {
+    SCOPED_TRACE("depth model of " + std::to_string(length) + " frames");
+    sfm::testing::TempDir dir;
+    const auto r = sfm::testing::run_cli(
+        "demo --out " + (dir / "demo").string() + " --config " + SFM_SOURCE_DIR +
+        "/configs/demo.yaml --train-drives 1 --frames 30 --test-frames 20 --odometry-frames 20 --image-width 416 "
+        "--image-height 128 --set data.seq_length=" + std::to_string(length) + " --pose-set data.seq_length=5 "
+        "--set train.steps=10 --set data.height=64 --set data.width=208 --set train.val_every=0 "
+        "--set train.checkpoint_every=10 --set train.image_every=0");  // --set: both runs
+    ASSERT_EQ(r.exit_code, 0) << r.output;
+    const auto depth_config = read_text_file((dir / "demo/run/config.yaml").string());
+    const auto pose_config = read_text_file((dir / "demo/run_pose/config.yaml").string());
+    const std::string pose_snippets = length == 5 ? "prepared" : "prepared_pose";
+    EXPECT_NE(depth_config.find("root: " + (dir / "demo/prepared").string() + "\n"), std::string::npos)
+        << depth_config;
+    EXPECT_NE(depth_config.find("seq_length: " + std::to_string(length) + "\n"), std::string::npos) << depth_config;
+    EXPECT_NE(pose_config.find("root: " + (dir / "demo" / pose_snippets).string() + "\n"), std::string::npos)
+        << pose_config;
+    EXPECT_NE(pose_config.find("seq_length: 5\n"), std::string::npos) << pose_config;
+    EXPECT_EQ(fs::exists(dir / "demo/prepared_pose"), length != 5);
+    EXPECT_NE(pose_config.find("init_checkpoint: " + (dir / "demo/run/ckpt_00000010.pt").string()),
+              std::string::npos)
+        << pose_config;
+    // Each snippet folder holds its own length: the frames side by side.
+    const auto width_of_a_snippet = [&](const std::string& prepared) {
+      for (const auto& e : fs::recursive_directory_iterator(dir / "demo" / prepared))
+        if (e.path().extension() == ".jpg") return cv::imread(e.path().string(), cv::IMREAD_COLOR).cols;
+      return 0;
+    };
+    EXPECT_EQ(width_of_a_snippet("prepared"), length * 208);
+    EXPECT_EQ(width_of_a_snippet(pose_snippets), 5 * 208);
+    const auto j = nlohmann::json::parse(read_text_file((dir / "demo/results.json").string()));
+    EXPECT_EQ(j["training"]["end_step"].get<int>(), 10);
+    EXPECT_EQ(j["training_pose"]["end_step"].get<int>(), 10);
+    EXPECT_EQ(j["pose"]["snippets"].get<int>(), 16);  // 5-frame snippets of the 20-frame sequence
+    EXPECT_EQ(j["depth"]["images"].get<int>(), 4);
+  }
 }
 
 // Both models are scored at one size: a pose config of another size is
