@@ -33,12 +33,14 @@ fi
 
 t1=$(date +%s)
 if [[ $stage == all || $stage == test ]]; then
-  # Every test but four long runs that only repeat, for minutes under the
-  # sanitizers, code the rest already exercises: the demo end to end, the
-  # demo's learning check, the 250-step learning check and the install +
-  # consumer build (whose project is not built with the sanitizers).
+  # Every test but six long runs that only repeat, for minutes under the
+  # sanitizers, code the rest already exercises: the two demos end to end
+  # (the second's three short demos took 878 s here), the demo's learning
+  # check, the 250-step learning check, the GPU script's two tiny CPU runs
+  # (298 s) and the install + consumer build (whose project is not built
+  # with the sanitizers).
   ctest --test-dir "$B" --output-on-failure -j "$(nproc)" --timeout 1200 \
-    -E '^(DemoCli\.ShortDemoRunsEndToEndAndReusesItsData|DemoLearning\..*|TrainCli\.PhotometricLossFallsWithinAFewHundredSteps|Install\.AConsumerProjectFindsLinksAndRuns)$'
+    -E '^(DemoCli\.ShortDemoRunsEndToEndAndReusesItsData|DemoCli\.EachRunTrainsOnSnippetsOfItsOwnLengthPreparedOnce|DemoLearning\..*|TrainCli\.PhotometricLossFallsWithinAFewHundredSteps|GpuTrainScript\..*|Install\.AConsumerProjectFindsLinksAndRuns)$'
   echo "sanitize: unit tests took $(( $(date +%s) - t1 )) s"
 fi
 
