@@ -16,13 +16,19 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// The shipped demo in a tiny world (one training drive of 30 frames, 20-frame
+// test drive and sequence) at 64 x 208, writing into `out`.
+std::string tiny_demo(const fs::path& out) {
+  return "demo --out " + out.string() + " --config " + SFM_SOURCE_DIR +
+         "/configs/demo.yaml --train-drives 1 --frames 30 --test-frames 20 --odometry-frames 20 --image-width 416 "
+         "--image-height 128 --set data.height=64 --set data.width=208 --set train.image_every=0";
+}
+
 TEST(DemoCli, ShortDemoRunsEndToEndAndReusesItsData) {
   sfm::testing::TempDir dir;
-  const std::string args = "demo --out " + (dir / "demo").string() + " --config " + SFM_SOURCE_DIR +
-                           "/configs/demo.yaml --train-drives 1 --frames 30 --test-frames 20 --odometry-frames 20 "
-                           "--image-width 416 --image-height 128 --set train.steps=60 --set data.height=64 "
-                           "--set data.width=208 --set train.log_every=10 --set train.val_every=30 "
-                           "--set train.checkpoint_every=30 --set train.image_every=0";
+  const std::string args = tiny_demo(dir / "demo") +
+                           " --set train.steps=60 --set train.log_every=10 --set train.val_every=30 "
+                           "--set train.checkpoint_every=30";
   const auto r = sfm::testing::run_cli(args);
   ASSERT_EQ(r.exit_code, 0) << r.output;
   for (const char* s : {"train set mean (synthetic, measured)", "mean odometry (synthetic, measured)",
@@ -140,12 +146,9 @@ TEST(DemoCli, EachRunTrainsOnSnippetsOfItsOwnLengthPreparedOnce) {
   for (const int length : {3, 5}) {
     SCOPED_TRACE("depth model of " + std::to_string(length) + " frames");
     sfm::testing::TempDir dir;
-    const auto r = sfm::testing::run_cli(
-        "demo --out " + (dir / "demo").string() + " --config " + SFM_SOURCE_DIR +
-        "/configs/demo.yaml --train-drives 1 --frames 30 --test-frames 20 --odometry-frames 20 --image-width 416 "
-        "--image-height 128 --set data.seq_length=" + std::to_string(length) + " --pose-set data.seq_length=5 "
-        "--set train.steps=10 --set data.height=64 --set data.width=208 --set train.val_every=0 "
-        "--set train.checkpoint_every=10 --set train.image_every=0");  // --set: both runs
+    const auto r = sfm::testing::run_cli(tiny_demo(dir / "demo") + " --set data.seq_length=" + std::to_string(length) +
+                                         " --pose-set data.seq_length=5 --set train.steps=10 --set train.val_every=0 "
+                                         "--set train.checkpoint_every=10");  // --set: both runs
     ASSERT_EQ(r.exit_code, 0) << r.output;
     const auto depth_config = read_text_file((dir / "demo/run/config.yaml").string());
     const auto pose_config = read_text_file((dir / "demo/run_pose/config.yaml").string());
