@@ -396,15 +396,15 @@ DemoResult run_demo(const DemoOptions& o) {
   }
   // Is the world as learnable as a street? This run's ratio at 1000 steps on
   // this held-out drive (a street not seen in training), next to what the
-  // demo's depth recipe of 2026-12-18 reached on one drive's own street,
-  // synthetic and real (scripts/same_street.sh: frames 0..99 trained,
-  // 100..140 scored; docs/EXPERIMENTS.md sections 10 and 11).
+  // shipped depth recipe (configs/demo.yaml of 3d4edc3) reached on one
+  // drive's own street, synthetic and real (scripts/same_street.sh: frames
+  // 0..99 trained, 100..140 scored; docs/EXPERIMENTS.md E252, E253).
   for (const auto& c : curve) {
     if (c.step != 1000 || c.abs_rel < 0) continue;
     std::snprintf(b, sizeof(b),
                   "At 1000 steps: depth abs_rel %.2f x this world's mean-depth baseline on its held-out drive (the "
-                  "demo's depth recipe of 2026-12-18 at 1000 steps on one drive's own street: 0.65 x on a synthetic "
-                  "drive, 0.54 x on the real KITTI drive 0013)\n",
+                  "same depth recipe at 1000 steps on one drive's own street: 0.67 x on a synthetic drive, 0.50 x on "
+                  "the real KITTI drive 0013)\n",
                   c.abs_rel / std::max(depth.baseline.abs_rel, 1e-9));
     table += b;
   }
