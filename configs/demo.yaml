@@ -1,4 +1,4 @@
-# sfmlearner demo, the depth model: 7-frame snippets, sized for two CPU cores, its PoseExpNet given the cost volume, frames unscaled (its runs: docs/EXPERIMENTS.md §26-27).
+# sfmlearner demo, the depth model: 7-frame snippets, sized for two CPU cores, its PoseExpNet given the cost volume, frames unscaled (its runs: docs/EXPERIMENTS.md §26-28).
 # data.root, train.out_dir and eval.* (the held-out drive and sequence, every 250 steps) are set by the demo.
 data:
   seq_length: 7
@@ -24,9 +24,9 @@ optim:
   batch_size: 4
   lr: 5.0e-4
   schedule: step
-  step_size: 3000
+  step_size: 2500
   gamma: 0.1
-  ema_decay: 0.99
+  ema_decay: 0.998
 train:
   steps: 3500
   seed: 0
