@@ -26,7 +26,7 @@ optim:
   schedule: step
   step_size: 2500
   gamma: 0.1
-  ema_decay: 0.998
+  ema_decay: 0.998  # capped by the warm-up (1 + n) / (10 + n) until step 4490: the last ~n / 9 steps averaged (EXPERIMENTS §28)
 train:
   steps: 3500
   seed: 0
