@@ -1,6 +1,9 @@
 #include "models/posexpnet.h"
 
+#include <ATen/Parallel.h>
+
 #include <array>
+#include <cmath>
 #include <string>
 
 namespace sfm::models {
@@ -112,6 +115,40 @@ torch::Tensor photometric_cost_volume(const torch::Tensor& target, const torch::
   const auto padded = F::pad(s.reshape({b * n, 3, h, w}),
                              F::PadFuncOptions({radius_x, radius_x, radius_y, radius_y})
                                  .mode(torch::kReplicate));
+  if (padded.device().is_cpu() && padded.scalar_type() == torch::kFloat && !padded.requires_grad() &&
+      !t.requires_grad()) {
+    // The images carry no gradient: each cost in one pass, without the
+    // [B N, 3 K, H W] windows of unfold (at the demo's size 49 MB a step,
+    // im2col single-threaded). The same sums in the same order as the ATen
+    // form below, ((c0 + c1) + c2) / 3, so the same bits (a test checks).
+    const auto pc = padded.contiguous(), tc = t.contiguous();
+    auto out = torch::empty({b, n * kh * kw, h, w}, t.options());
+    const float* pp = pc.data_ptr<float>();
+    const float* tp = tc.data_ptr<float>();
+    float* op = out.data_ptr<float>();
+    const int64_t ph = h + 2 * radius_y, pw = w + 2 * radius_x, plane = h * w, pplane = ph * pw;
+    at::parallel_for(0, b * n * kh, 1, [&](int64_t begin, int64_t end) {
+      for (int64_t job = begin; job < end; ++job) {
+        const int64_t bn = job / kh, ky = job % kh, bi = bn / n;
+        const float* src = pp + bn * 3 * pplane;
+        const float* tg = tp + bi * 3 * plane;
+        for (int64_t kx = 0; kx < kw; ++kx) {
+          float* o = op + (bn * kh * kw + ky * kw + kx) * plane;
+          for (int64_t y = 0; y < h; ++y) {
+            const float* s0 = src + (y + ky) * pw + kx;
+            const float* t0 = tg + y * w;
+            float* row = o + y * w;
+            for (int64_t x = 0; x < w; ++x) {
+              const float c = (std::abs(s0[x] - t0[x]) + std::abs(s0[x + pplane] - t0[x + plane])) +
+                              std::abs(s0[x + 2 * pplane] - t0[x + 2 * plane]);
+              row[x] = c / 3.0f;
+            }
+          }
+        }
+      }
+    });
+    return out;
+  }
   // Every shift's window at once: [B N, 3 K, H W], channel-major, then the shifts row by row.
   const auto shifted = F::unfold(padded, F::UnfoldFuncOptions({kh, kw})).view({b, n, 3, kh * kw, h, w});
   return (shifted - t.view({b, 1, 3, 1, h, w})).abs().mean(2).reshape({b, n * kh * kw, h, w});

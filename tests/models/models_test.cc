@@ -469,6 +469,31 @@ TEST(PoseExpNet, CostVolumeFindsTheShiftBetweenFrames) {
   EXPECT_EQ(masks[0].sizes(), (std::vector<int64_t>{1, 4, 45, 151}));
 }
 
+// The CPU's fused cost volume (images without gradient) is the ATen form's
+// unfold, difference and channel mean to the bit, at the demo's sizes (5 and
+// 7 frames, +-8 pixels) and at odd ones; with a gradient asked for, the ATen
+// form runs and passes it back.
+TEST(PoseExpNet, FusedCostVolumeIsTheUnfoldFormBitForBit) {
+  torch::manual_seed(8);
+  struct Case {
+    int64_t b, n, h, w, rx;
+  };
+  for (const auto& c : {Case{4, 4, 64, 208, 8}, Case{4, 6, 64, 208, 8}, Case{3, 2, 45, 151, 4}, Case{1, 1, 9, 21, 1}}) {
+    const auto tgt = torch::rand({c.b, 3, c.h, c.w}) * 2 - 1, src = torch::rand({c.b, 3 * c.n, c.h, c.w}) * 2 - 1;
+    const auto fused = photometric_cost_volume(tgt, src, c.rx);
+    const auto reference =
+        photometric_cost_volume(tgt.clone().requires_grad_(true), src.clone().requires_grad_(true), c.rx);
+    ASSERT_TRUE(reference.requires_grad());
+    ASSERT_FALSE(fused.requires_grad());
+    ASSERT_EQ(fused.sizes(), reference.sizes());
+    EXPECT_TRUE(torch::equal(fused, reference.detach())) << c.n << " sources at " << c.h << " x " << c.w << ": "
+                                                        << (fused - reference).abs().max().item<double>();
+  }
+  const auto t = torch::rand({1, 3, 16, 40}, torch::requires_grad()), s = torch::rand({1, 6, 16, 40});
+  photometric_cost_volume(t, s).sum().backward();
+  EXPECT_GT(t.grad().abs().sum().item<double>(), 0.0);
+}
+
 // model.cost_radius widens the volume: a shift of 6 half-resolution pixels,
 // beyond the default reach of 4, is the wider volume's zero-cost channel, and
 // the network and its TorchScript export take the wider volume alike.
