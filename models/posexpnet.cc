@@ -2,8 +2,10 @@
 
 #include <ATen/Parallel.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
+#include <vector>
 #include <string>
 
 namespace sfm::models {
@@ -103,8 +105,89 @@ torch::Tensor apply_pose_motion(const torch::Tensor& pose, PoseMotion motion) {
   return torch::cat({t, rot}, 2);
 }
 
+namespace {
+
+// photometric_cost_volume on the CPU for float images without gradient, in
+// one pass each: the 2 x 2 means (ceil mode), the borders replicated by
+// clamping, and each shift's channel mean, without unfold's [B N, 3 K, H W]
+// windows (49 MB a step at the demo's 7-frame size, with a single-threaded
+// im2col). Every sum is ATen's in ATen's order (a window's pixels row by row,
+// then / count; the channels ((c0 + c1) + c2) / 3), so the volume is the ATen
+// form's to the bit (FusedCostVolumeIsTheUnfoldFormBitForBit).
+torch::Tensor fused_cost_volume(const torch::Tensor& target, const torch::Tensor& sources, int64_t radius_x,
+                                int64_t radius_y) {
+  const auto tg = target.contiguous(), sg = sources.contiguous();
+  const int64_t b = tg.size(0), n = sg.size(1) / 3, H = tg.size(2), W = tg.size(3);
+  const int64_t h = (H + 1) / 2, w = (W + 1) / 2, kh = 2 * radius_y + 1, kw = 2 * radius_x + 1;
+  const int64_t ph = h + 2 * radius_y, pw = w + 2 * radius_x, plane = h * w, pplane = ph * pw;
+  // The 2 x 2 mean of one H x W plane into an h x w one.
+  const auto halve = [&](const float* in, float* out) {
+    for (int64_t y = 0; y < h; ++y) {
+      const int64_t y1 = std::min(2 * y + 2, H);
+      for (int64_t x = 0; x < w; ++x) {
+        const int64_t x1 = std::min(2 * x + 2, W);
+        float sum = 0;
+        for (int64_t iy = 2 * y; iy < y1; ++iy)
+          for (int64_t ix = 2 * x; ix < x1; ++ix) sum += in[iy * W + ix];
+        out[y * w + x] = sum / static_cast<float>((y1 - 2 * y) * (x1 - 2 * x));
+      }
+    }
+  };
+  auto t = torch::empty({b, 3, h, w}, tg.options());
+  auto padded = torch::empty({b * n, 3, ph, pw}, tg.options());
+  const float* tin = tg.data_ptr<float>();
+  const float* sin = sg.data_ptr<float>();
+  float* tp = t.data_ptr<float>();
+  float* pp = padded.data_ptr<float>();
+  at::parallel_for(0, b * 3 * (n + 1), 1, [&](int64_t begin, int64_t end) {
+    std::vector<float> half(static_cast<size_t>(plane));
+    for (int64_t job = begin; job < end; ++job) {
+      if (job < b * 3) {
+        halve(tin + job * H * W, tp + job * plane);
+        continue;
+      }
+      const int64_t c = job - b * 3;  // source plane: (b n) 3 + channel
+      halve(sin + c * H * W, half.data());
+      float* out = pp + c * pplane;
+      for (int64_t y = 0; y < ph; ++y) {
+        const float* row = half.data() + std::clamp(y - radius_y, int64_t{0}, h - 1) * w;
+        for (int64_t x = 0; x < pw; ++x) out[y * pw + x] = row[std::clamp(x - radius_x, int64_t{0}, w - 1)];
+      }
+    }
+  });
+  auto volume = torch::empty({b, n * kh * kw, h, w}, tg.options());
+  float* op = volume.data_ptr<float>();
+  at::parallel_for(0, b * n * kh, 1, [&](int64_t begin, int64_t end) {
+    for (int64_t job = begin; job < end; ++job) {
+      const int64_t bn = job / kh, ky = job % kh, bi = bn / n;
+      const float* src = pp + bn * 3 * pplane;
+      const float* tgt = tp + bi * 3 * plane;
+      for (int64_t kx = 0; kx < kw; ++kx) {
+        float* o = op + (bn * kh * kw + ky * kw + kx) * plane;
+        for (int64_t y = 0; y < h; ++y) {
+          const float* s0 = src + (y + ky) * pw + kx;
+          const float* t0 = tgt + y * w;
+          float* row = o + y * w;
+          for (int64_t x = 0; x < w; ++x) {
+            const float c = (std::abs(s0[x] - t0[x]) + std::abs(s0[x + pplane] - t0[x + plane])) +
+                            std::abs(s0[x + 2 * pplane] - t0[x + 2 * plane]);
+            row[x] = c / 3.0f;
+          }
+        }
+      }
+    }
+  });
+  return volume;
+}
+
+}  // namespace
+
 torch::Tensor photometric_cost_volume(const torch::Tensor& target, const torch::Tensor& sources, int64_t radius_x,
                                       int64_t radius_y) {
+  if (target.device().is_cpu() && target.scalar_type() == torch::kFloat && sources.scalar_type() == torch::kFloat &&
+      !target.requires_grad() && !sources.requires_grad() && target.dim() == 4 && sources.dim() == 4) {
+    return fused_cost_volume(target, sources, radius_x, radius_y);
+  }
   namespace F = torch::nn::functional;
   const auto half = [](const torch::Tensor& x) {
     return F::avg_pool2d(x, F::AvgPool2dFuncOptions(2).ceil_mode(true));
@@ -115,40 +198,6 @@ torch::Tensor photometric_cost_volume(const torch::Tensor& target, const torch::
   const auto padded = F::pad(s.reshape({b * n, 3, h, w}),
                              F::PadFuncOptions({radius_x, radius_x, radius_y, radius_y})
                                  .mode(torch::kReplicate));
-  if (padded.device().is_cpu() && padded.scalar_type() == torch::kFloat && !padded.requires_grad() &&
-      !t.requires_grad()) {
-    // The images carry no gradient: each cost in one pass, without the
-    // [B N, 3 K, H W] windows of unfold (at the demo's size 49 MB a step,
-    // im2col single-threaded). The same sums in the same order as the ATen
-    // form below, ((c0 + c1) + c2) / 3, so the same bits (a test checks).
-    const auto pc = padded.contiguous(), tc = t.contiguous();
-    auto out = torch::empty({b, n * kh * kw, h, w}, t.options());
-    const float* pp = pc.data_ptr<float>();
-    const float* tp = tc.data_ptr<float>();
-    float* op = out.data_ptr<float>();
-    const int64_t ph = h + 2 * radius_y, pw = w + 2 * radius_x, plane = h * w, pplane = ph * pw;
-    at::parallel_for(0, b * n * kh, 1, [&](int64_t begin, int64_t end) {
-      for (int64_t job = begin; job < end; ++job) {
-        const int64_t bn = job / kh, ky = job % kh, bi = bn / n;
-        const float* src = pp + bn * 3 * pplane;
-        const float* tg = tp + bi * 3 * plane;
-        for (int64_t kx = 0; kx < kw; ++kx) {
-          float* o = op + (bn * kh * kw + ky * kw + kx) * plane;
-          for (int64_t y = 0; y < h; ++y) {
-            const float* s0 = src + (y + ky) * pw + kx;
-            const float* t0 = tg + y * w;
-            float* row = o + y * w;
-            for (int64_t x = 0; x < w; ++x) {
-              const float c = (std::abs(s0[x] - t0[x]) + std::abs(s0[x + pplane] - t0[x + plane])) +
-                              std::abs(s0[x + 2 * pplane] - t0[x + 2 * plane]);
-              row[x] = c / 3.0f;
-            }
-          }
-        }
-      }
-    });
-    return out;
-  }
   // Every shift's window at once: [B N, 3 K, H W], channel-major, then the shifts row by row.
   const auto shifted = F::unfold(padded, F::UnfoldFuncOptions({kh, kw})).view({b, n, 3, kh * kw, h, w});
   return (shifted - t.view({b, 1, 3, 1, h, w})).abs().mean(2).reshape({b, n * kh * kw, h, w});

@@ -469,7 +469,8 @@ TEST(PoseExpNet, CostVolumeFindsTheShiftBetweenFrames) {
   EXPECT_EQ(masks[0].sizes(), (std::vector<int64_t>{1, 4, 45, 151}));
 }
 
-// The CPU's fused cost volume (images without gradient) is the ATen form's
+// The CPU's fused cost volume (images without gradient: its 2 x 2 means,
+// replicated borders and costs in one pass) is the ATen form's
 // unfold, difference and channel mean to the bit, at the demo's sizes (5 and
 // 7 frames, +-8 pixels) and at odd ones; with a gradient asked for, the ATen
 // form runs and passes it back.
