@@ -27,7 +27,7 @@ optim:
   schedule: cosine
   ema_decay: 0.99
 train:
-  steps: 2000
+  steps: 2500
   init_networks: depth
   seed: 0
   device: auto
