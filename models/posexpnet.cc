@@ -5,8 +5,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <vector>
 #include <string>
+#include <vector>
 
 namespace sfm::models {
 
