@@ -90,6 +90,7 @@ void visit(Config& c, Visitor& v) {
     v.field("gamma", c.optim.gamma);
     v.field("warmup_steps", c.optim.warmup_steps);
     v.field("ema_decay", c.optim.ema_decay);
+    v.field("average_from", c.optim.average_from);
   });
   v.section("train", [&] {
     v.field("steps", c.train.steps);
@@ -346,6 +347,9 @@ void Config::validate(const std::string& o) const {
   require(optim.ema_decay >= 0 && optim.ema_decay < 1, o, "optim.ema_decay", optim.ema_decay,
           "expected 0 (no weight averaging) or a decay in (0, 1), such as 0.99");
   require(train.steps >= 1, o, "train.steps", train.steps, "expected >= 1");
+  require(optim.average_from >= 0 && optim.average_from <= train.steps, o, "optim.average_from",
+          optim.average_from,
+          "expected 0 (off) or a step in [1, train.steps (" + std::to_string(train.steps) + ")]");
   require(train.max_seconds >= 0, o, "train.max_seconds", train.max_seconds, "expected >= 0 (0: no time budget)");
   require(std::regex_match(train.device, std::regex("auto|cpu|cuda(:[0-9]+)?")), o, "train.device", train.device,
           "expected auto, cpu, cuda or cuda:N");
@@ -377,8 +381,10 @@ void Config::validate(const std::string& o) const {
     require(!eval.test_files.empty() || !eval.odometry_dir.empty(), o, "eval.every", eval.every,
             "expected eval.test_files (depth) or eval.odometry_dir (pose) to evaluate");
   }
-  require(!eval.training_weights || optim.ema_decay > 0, o, "eval.training_weights", "true",
-          "expected optim.ema_decay > 0 (without an average the curve already scores the training weights)");
+  require(!eval.training_weights || optim.ema_decay > 0 || optim.average_from > 0, o, "eval.training_weights",
+          "true",
+          "expected optim.ema_decay > 0 or optim.average_from > 0 (without an average the curve already scores the "
+          "training weights)");
   require(eval.test_files.empty() || !eval.kitti_dir.empty(), o, "eval.kitti_dir", "''",
           "expected the KITTI raw root of eval.test_files");
   require(eval.train_files.empty() || !eval.test_files.empty(), o, "eval.train_files", eval.train_files,

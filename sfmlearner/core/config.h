@@ -74,6 +74,11 @@ struct OptimConfig {
   // averaging) is what the held-out evaluation, validation, checkpoints'
   // networks and exported models use; training steps the raw weights. 0: off.
   double ema_decay = 0.0;
+  // > 0: from this step on, the average is the plain mean of the weights after
+  // every step since (stochastic weight averaging; Izmailov et al., UAI 2018),
+  // replacing the moving average from then; before it, optim.ema_decay's (or
+  // none). 0: off.
+  int64_t average_from = 0;
 };
 
 // Ablations: the ground truth stands in for one network's output.

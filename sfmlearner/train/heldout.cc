@@ -149,7 +149,7 @@ void HeldOutHook::run(Trainer& t) {
   const auto t0 = std::chrono::steady_clock::now();
   t.with_averaged_weights([&] { latest_ = evaluate_held_out(t, baselines_); });
   // Outside with_averaged_weights the networks hold the weights training steps.
-  const bool raw = t.config().eval.training_weights;  // validate() requires optim.ema_decay with it
+  const bool raw = t.config().eval.training_weights;  // validate() requires an average with it
   HeldOutPoint training;
   if (raw) training = evaluate_held_out(t, baselines_);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

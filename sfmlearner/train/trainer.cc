@@ -77,6 +77,20 @@ void Trainer::restart_average() {
 }
 
 void Trainer::update_average() {
+  // optim.average_from: the step that completes now is the k-th the plain mean
+  // holds; the first starts it. Its count follows from the step alone, so a
+  // resumed run carries it on exactly.
+  const int64_t from = config_.optim.average_from;
+  if (from > 0 && step_ + 1 >= from) {
+    const int64_t k = step_ + 1 - from + 1;
+    if (k == 1) return restart_average();
+    torch::NoGradGuard no_grad;
+    const auto params = parameters();
+    for (size_t i = 0; i < params.size(); ++i) {
+      average_[i].lerp_(params[i].detach(), 1.0 / static_cast<double>(k));
+    }
+    return;
+  }
   if (average_.empty()) return;
   // The decay warms up as TensorFlow's ExponentialMovingAverage with
   // num_updates does, min(decay, (1 + n) / (10 + n)), so the early average
@@ -292,9 +306,14 @@ void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
   disp_net_->to(device_);
   pose_net_->to(device_);
   if (weights_only) return;  // the averaged weights, where the run kept an average: what it evaluated
+  torch::Tensor step, rng;
+  root.read("step", step);
+  root.read("rng_cpu", rng);
+  const int64_t saved_step = step.item<int64_t>();
   // The networks as saved (the average, where the run kept one) start the
   // average; a run that kept one resumes training from its own weights.
-  if (!average_.empty()) restart_average();
+  const int64_t from = config_.optim.average_from;
+  if (!average_.empty() || (from > 0 && saved_step >= from)) restart_average();
   torch::serialize::InputArchive training;
   if (root.try_read("training_weights", training)) {
     torch::NoGradGuard no_grad;
@@ -310,10 +329,7 @@ void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
   torch::serialize::InputArchive optim;
   if (!root.try_read("optimizer", optim)) fail(path, "holds no optimiser state: it can start a run, not resume one");
   optimizer_->load(optim);
-  torch::Tensor step, rng;
-  root.read("step", step);
-  root.read("rng_cpu", rng);
-  step_ = step.item<int64_t>();
+  step_ = saved_step;
   averaged_steps_ = step_;
   auto generator = at::detail::getDefaultCPUGenerator();
   generator.set_state(rng);

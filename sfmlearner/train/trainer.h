@@ -49,8 +49,9 @@ class Trainer {
   double lr() const;
 
   // One file: both networks, the optimizer, the step, the config and the RNG
-  // state; written to a temporary name and renamed. With optim.ema_decay the
-  // networks are the averaged ones, and the training weights are kept beside them.
+  // state; written to a temporary name and renamed. While an average is kept
+  // (optim.ema_decay, optim.average_from) the networks are the averaged ones,
+  // and the training weights are kept beside them.
   void save_checkpoint(const std::string& path);
   // Restores everything (resume), or with weights_only the networks alone (fine-tuning).
   void load_checkpoint(const std::string& path, bool weights_only = false);
@@ -66,7 +67,7 @@ class Trainer {
   models::PoseExpNet& pose_net() { return pose_net_; }
   std::vector<torch::Tensor> parameters() const;
 
-  // optim.ema_decay > 0: runs `fn` with the averaged weights in the networks
+  // While an average is kept: runs `fn` with the averaged weights in the networks
   // (the held-out evaluation, validation, checkpoints), then puts the training
   // weights back; without averaging, just runs `fn`.
   void with_averaged_weights(const std::function<void()>& fn);
@@ -84,7 +85,8 @@ class Trainer {
     return config_.train.freeze_pose_from_step > 0 && step_ >= config_.train.freeze_pose_from_step;
   }
 
-  // optim.ema_decay's running average, one tensor per parameters() entry.
+  // optim.ema_decay's running average, or optim.average_from's plain mean,
+  // one tensor per parameters() entry.
   void update_average();
   void swap_average();
   void restart_average();  // the average starts at the networks' weights now
@@ -96,7 +98,7 @@ class Trainer {
   models::PoseExpNet pose_net_{nullptr};
   std::unique_ptr<torch::optim::Adam> optimizer_;
   int64_t step_ = 0;
-  std::vector<torch::Tensor> average_;  // empty without optim.ema_decay
+  std::vector<torch::Tensor> average_;  // empty while nothing is averaged
   int64_t averaged_steps_ = 0;          // updates since the average started (its warm-up)
   bool average_in_ = false;             // the networks hold the average now
 };

@@ -103,32 +103,36 @@ TEST(TrainCli, ResumeThroughTheCommandLineIsBitExact) {
   const auto a = params(dir / "a" / "ckpt_00000008.pt"), b = params(dir / "b" / "ckpt_00000008.pt");
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i])) << i;
 
-  // With optim.ema_decay the checkpoint's networks are the average, and the
-  // resumed run's average and training weights are the straight run's.
-  const std::string ema = " --set optim.ema_decay=0.5";
-  ASSERT_EQ(run_cli("train --config " + cfg + " --out " + (dir / "c").string() + ema).exit_code, 0);
-  ASSERT_EQ(run_cli("train --config " + cfg + " --out " + (dir / "d").string() + ema + " --set train.steps=4")
-                .exit_code,
-            0);
-  const auto resumed = run_cli("train --config " + cfg + " --out " + (dir / "d").string() + ema + " --resume");
-  ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
-  auto averaged = [](const std::filesystem::path& p) {
-    const auto nets = load_trained_networks(p.string());
-    auto out = nets.disp->parameters();
-    const auto q = nets.pose->parameters();
-    out.insert(out.end(), q.begin(), q.end());
-    return out;
-  };
-  const auto c = params(dir / "c" / "ckpt_00000008.pt"), d = params(dir / "d" / "ckpt_00000008.pt");
-  const auto ca = averaged(dir / "c" / "ckpt_00000008.pt"), da = averaged(dir / "d" / "ckpt_00000008.pt");
-  bool averaging = false;
-  for (size_t i = 0; i < c.size(); ++i) {
-    EXPECT_TRUE(torch::equal(c[i], d[i])) << i;
-    EXPECT_TRUE(torch::equal(ca[i], da[i])) << i;
-    averaging = averaging || !torch::equal(ca[i], c[i]);
+  // With optim.ema_decay, or optim.average_from's mean from step 3 (in force
+  // when the first run stops at 4), the checkpoint's networks are the average,
+  // and the resumed run's average and training weights are the straight run's.
+  for (const std::string kind : {"ema", "mean"}) {
+    const std::string avg = kind == "ema" ? " --set optim.ema_decay=0.5" : " --set optim.average_from=3";
+    const auto c_dir = dir / ("c_" + kind), d_dir = dir / ("d_" + kind);
+    ASSERT_EQ(run_cli("train --config " + cfg + " --out " + c_dir.string() + avg).exit_code, 0);
+    ASSERT_EQ(run_cli("train --config " + cfg + " --out " + d_dir.string() + avg + " --set train.steps=4").exit_code,
+              0);
+    const auto resumed = run_cli("train --config " + cfg + " --out " + d_dir.string() + avg + " --resume");
+    ASSERT_EQ(resumed.exit_code, 0) << resumed.output;
+    auto averaged = [](const std::filesystem::path& p) {
+      const auto nets = load_trained_networks(p.string());
+      auto out = nets.disp->parameters();
+      const auto q = nets.pose->parameters();
+      out.insert(out.end(), q.begin(), q.end());
+      return out;
+    };
+    const auto c = params(c_dir / "ckpt_00000008.pt"), d = params(d_dir / "ckpt_00000008.pt");
+    const auto ca = averaged(c_dir / "ckpt_00000008.pt"), da = averaged(d_dir / "ckpt_00000008.pt");
+    bool averaging = false;
+    for (size_t i = 0; i < c.size(); ++i) {
+      EXPECT_TRUE(torch::equal(c[i], d[i])) << kind << " " << i;
+      EXPECT_TRUE(torch::equal(ca[i], da[i])) << kind << " " << i;
+      averaging = averaging || !torch::equal(ca[i], c[i]);
+    }
+    EXPECT_TRUE(averaging) << kind << ": the exported networks are the training weights";
   }
-  EXPECT_TRUE(averaging) << "the exported networks are the training weights";
-  EXPECT_EQ(checkpoint_config((dir / "c" / "ckpt_00000008.pt").string()).optim.ema_decay, 0.5);
+  EXPECT_EQ(checkpoint_config((dir / "c_ema" / "ckpt_00000008.pt").string()).optim.ema_decay, 0.5);
+  EXPECT_EQ(checkpoint_config((dir / "c_mean" / "ckpt_00000008.pt").string()).optim.average_from, 3);
 }
 
 // train.max_seconds: a time budget ends the run at the step that spends it,

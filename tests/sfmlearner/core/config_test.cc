@@ -148,6 +148,21 @@ TEST(Config, PoseInitialSpeedReachesPoseExpNetAndIsChecked) {
   EXPECT_NE(e.find("a forward motion per frame"), std::string::npos) << e;
 }
 
+TEST(Config, UniformAverageStepIsChecked) {
+  EXPECT_EQ(parse_config("optim: {average_from: 2500}\ntrain: {steps: 3500}\n", "t.yaml").optim.average_from, 2500);
+  EXPECT_EQ(parse_config("optim: {}\n", "t.yaml").optim.average_from, 0);
+  for (const char* bad : {"optim: {average_from: -1}\n", "optim: {average_from: 11}\ntrain: {steps: 10}\n"}) {
+    const auto e = error_of(bad);
+    EXPECT_NE(e.find("optim.average_from"), std::string::npos) << e;
+    EXPECT_NE(e.find("a step in [1, train.steps"), std::string::npos) << e;
+  }
+  // It is an average, so the training weights' own curve may be asked for.
+  EXPECT_TRUE(parse_config("optim: {average_from: 5}\ntrain: {steps: 10}\neval: {training_weights: true}\n", "t.yaml")
+                  .eval.training_weights);
+  EXPECT_NE(to_yaml(parse_config("optim: {average_from: 7}\ntrain: {steps: 10}\n", "t.yaml")).find("average_from: 7"),
+            std::string::npos);
+}
+
 TEST(Config, WeightAveragingDecayIsChecked) {
   EXPECT_DOUBLE_EQ(parse_config("optim: {ema_decay: 0.99}\n", "t.yaml").optim.ema_decay, 0.99);
   EXPECT_DOUBLE_EQ(parse_config("optim: {}\n", "t.yaml").optim.ema_decay, 0.0);

@@ -181,6 +181,65 @@ TEST(Trainer, WeightAveragingEvaluatesTheAverageAndResumesBoth) {
   EXPECT_TRUE(same(inside, params(plain)));
 }
 
+// optim.average_from: no average before its step (or optim.ema_decay's), from
+// it the plain mean of the weights after each step since, and a run resumed
+// after it carries the mean on exactly.
+TEST(Trainer, UniformAverageFromItsStepIsTheMeanAndResumes) {
+  TempDir dir;
+  sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
+  const auto batch = first_batch(dir.path());
+  auto params = [](Trainer& tr) {
+    std::vector<torch::Tensor> out;
+    for (auto& p : tr.parameters()) out.push_back(p.detach().clone());
+    return out;
+  };
+  auto averaged = [&](Trainer& tr) {
+    std::vector<torch::Tensor> out;
+    tr.with_averaged_weights([&] { out = params(tr); });
+    return out;
+  };
+  const auto cfg = parse_config(to_yaml(tiny_config(dir / "data", dir / "run", 6)), "t.yaml", {"optim.average_from=3"});
+  Trainer t(cfg, torch::kCPU);
+  std::vector<std::vector<torch::Tensor>> after;  // the weights after steps 1, 2, ...
+  for (int n = 1; n <= 2; ++n) {
+    t.train_step(batch);
+    after.push_back(params(t));
+    EXPECT_TRUE(same(averaged(t), after.back())) << "an average before step 3, at step " << n;
+  }
+  const std::string ckpt = (dir / "at4.pt").string();
+  for (int n = 3; n <= 6; ++n) {
+    t.train_step(batch);
+    after.push_back(params(t));
+    if (n == 3) EXPECT_TRUE(same(averaged(t), after.back())) << "the mean does not start at step 3's weights";
+    if (n == 4) t.save_checkpoint(ckpt);
+  }
+  const auto mean = averaged(t);
+  bool moved = false;
+  for (size_t i = 0; i < mean.size(); ++i) {
+    const auto expected = (after[2][i] + after[3][i] + after[4][i] + after[5][i]) / 4;
+    EXPECT_TRUE(torch::allclose(mean[i], expected, 1e-5, 1e-7)) << "parameter " << i;
+    moved = moved || !torch::equal(mean[i], after[5][i]);
+  }
+  EXPECT_TRUE(moved) << "the mean equals the last weights";
+  // Resumed at step 4: the checkpoint's networks are the mean of steps 3 and
+  // 4, and steps 5 and 6 are averaged in as the straight run did.
+  Trainer u(cfg, torch::kCPU);
+  u.load_checkpoint(ckpt);
+  EXPECT_TRUE(same(params(u), after[3]));
+  u.train_step(batch);
+  u.train_step(batch);
+  EXPECT_TRUE(same(params(u), after[5]));
+  EXPECT_TRUE(same(averaged(u), mean));
+  // With optim.ema_decay before it, the moving average is dropped at the step.
+  const auto both = parse_config(to_yaml(tiny_config(dir / "data", dir / "run2", 6)), "t.yaml",
+                                 {"optim.average_from=2", "optim.ema_decay=0.3"});
+  Trainer e(both, torch::kCPU);
+  e.train_step(batch);
+  EXPECT_FALSE(same(averaged(e), params(e))) << "no moving average before step 2";
+  e.train_step(batch);
+  EXPECT_TRUE(same(averaged(e), params(e))) << "the moving average goes on past step 2";
+}
+
 TEST(Trainer, AutomaskingStartsAtItsStep) {
   TempDir dir;
   sfm::testing::write_synthetic_snippets(dir / "data", 6, 3, 32, 64);
