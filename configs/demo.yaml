@@ -25,7 +25,7 @@ optim:
   lr: 5.0e-4
   schedule: step
   step_size: 2500
-  gamma: 0.1
+  gamma: 0.3  # the cut to 1.5e-4: two seeds' mean 0.1839 against 0.1844 at 0.1, the demo 0.1859 against 0.1879 (EXPERIMENTS §30)
   ema_decay: 0.998  # capped by the warm-up (1 + n) / (10 + n) until step 4490: the last ~n / 9 steps averaged (EXPERIMENTS §28)
 train:
   steps: 3500
