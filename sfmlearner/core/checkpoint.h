@@ -27,9 +27,9 @@ struct CheckpointState {
   const torch::optim::Optimizer* optimizer = nullptr;  // saved when set
   int64_t step = 0;
   const Config* config = nullptr;  // required
-  // optim.ema_decay or optim.average_from: the networks are saved with their averaged weights (what
-  // evaluation and export use) and these, the weights training steps, beside
-  // them, for a resumed run. Saved when set.
+  // optim.ema_decay or optim.average_from: the networks are saved with their
+  // averaged weights (what evaluation and export use) and these, the weights
+  // training steps, beside them, for a resumed run. Saved when set.
   const std::vector<torch::Tensor>* training_weights = nullptr;
 };
 
