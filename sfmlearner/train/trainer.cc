@@ -77,30 +77,26 @@ void Trainer::restart_average() {
 }
 
 void Trainer::update_average() {
-  // optim.average_from: the step that completes now is the k-th the plain mean
-  // holds; the first starts it. Its count follows from the step alone, so a
-  // resumed run carries it on exactly.
-  const int64_t from = config_.optim.average_from;
-  if (from > 0 && step_ + 1 >= from) {
-    const int64_t k = step_ + 1 - from + 1;
+  double weight;  // of the weights this step leaves, in the average
+  if (mean_started(step_ + 1)) {
+    // optim.average_from: the step that completes now is the k-th the plain
+    // mean holds, and the first starts it. The count follows from the step
+    // alone, so a resumed run carries it on exactly.
+    const int64_t k = step_ + 2 - config_.optim.average_from;
     if (k == 1) return restart_average();
-    torch::NoGradGuard no_grad;
-    const auto params = parameters();
-    for (size_t i = 0; i < params.size(); ++i) {
-      average_[i].lerp_(params[i].detach(), 1.0 / static_cast<double>(k));
-    }
-    return;
+    weight = 1.0 / static_cast<double>(k);
+  } else {
+    if (average_.empty()) return;
+    // The decay warms up as TensorFlow's ExponentialMovingAverage with
+    // num_updates does, min(decay, (1 + n) / (10 + n)), so the early average
+    // is not held at the untrained weights.
+    ++averaged_steps_;
+    const double n = static_cast<double>(averaged_steps_);
+    weight = 1 - std::min(config_.optim.ema_decay, (1 + n) / (10 + n));
   }
-  if (average_.empty()) return;
-  // The decay warms up as TensorFlow's ExponentialMovingAverage with
-  // num_updates does, min(decay, (1 + n) / (10 + n)), so the early average
-  // is not held at the untrained weights.
-  ++averaged_steps_;
-  const double n = static_cast<double>(averaged_steps_);
-  const double decay = std::min(config_.optim.ema_decay, (1 + n) / (10 + n));
   torch::NoGradGuard no_grad;
   const auto params = parameters();
-  for (size_t i = 0; i < params.size(); ++i) average_[i].lerp_(params[i].detach(), 1 - decay);
+  for (size_t i = 0; i < params.size(); ++i) average_[i].lerp_(params[i].detach(), weight);
 }
 
 void Trainer::swap_average() {
@@ -312,8 +308,7 @@ void Trainer::load_checkpoint(const std::string& path, bool weights_only) {
   const int64_t saved_step = step.item<int64_t>();
   // The networks as saved (the average, where the run kept one) start the
   // average; a run that kept one resumes training from its own weights.
-  const int64_t from = config_.optim.average_from;
-  if (!average_.empty() || (from > 0 && saved_step >= from)) restart_average();
+  if (!average_.empty() || mean_started(saved_step)) restart_average();
   torch::serialize::InputArchive training;
   if (root.try_read("training_weights", training)) {
     torch::NoGradGuard no_grad;

@@ -90,6 +90,10 @@ class Trainer {
   void update_average();
   void swap_average();
   void restart_average();  // the average starts at the networks' weights now
+  // Whether optim.average_from's plain mean holds the weights after `step`.
+  bool mean_started(int64_t step) const {
+    return config_.optim.average_from > 0 && step >= config_.optim.average_from;
+  }
 
   Config config_;
   torch::Device device_;
