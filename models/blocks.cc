@@ -24,10 +24,18 @@ void push_activation(nn::Sequential& seq, Activation activation) {
 }
 }  // namespace
 
+torch::nn::detail::conv_padding_mode_t conv_padding_mode(ConvPadding padding) {
+  if (padding == ConvPadding::Replicate) return torch::kReplicate;
+  return torch::kZeros;
+}
+
 nn::Sequential conv_relu(int64_t in, int64_t out, int64_t kernel, int64_t stride, bool batch_norm,
-                         Activation activation) {
-  nn::Sequential seq(nn::Conv2d(
-      nn::Conv2dOptions(in, out, kernel).stride(stride).padding((kernel - 1) / 2).bias(!batch_norm)));
+                         Activation activation, ConvPadding padding) {
+  nn::Sequential seq(nn::Conv2d(nn::Conv2dOptions(in, out, kernel)
+                                    .stride(stride)
+                                    .padding((kernel - 1) / 2)
+                                    .padding_mode(conv_padding_mode(padding))
+                                    .bias(!batch_norm)));
   if (batch_norm) seq->push_back(nn::BatchNorm2d(out));
   push_activation(seq, activation);
   return seq;

@@ -17,12 +17,22 @@ enum class Align {
 // zero, so a narrow decoder's units cannot die.
 enum class Activation { ReLU, ELU };
 
+// What a convolution's "same" padding fills the border with: zeros (the
+// paper's, TensorFlow's SAME) or the edge pixels repeated (replicate; monodepth2
+// pads its decoder by reflection, which a 1-pixel map deep in a small
+// network's decoder cannot take).
+enum class ConvPadding { Zeros, Replicate };
+
 // Channel count after the width multiplier (never below 1).
 int64_t scaled_channels(int64_t channels, double width);
 
 // conv (k x k, "same" padding) [-> batch norm] -> ReLU (or ELU)
 torch::nn::Sequential conv_relu(int64_t in, int64_t out, int64_t kernel, int64_t stride,
-                                bool batch_norm, Activation activation = Activation::ReLU);
+                                bool batch_norm, Activation activation = Activation::ReLU,
+                                ConvPadding padding = ConvPadding::Zeros);
+
+// The Conv2dOptions padding mode of a ConvPadding.
+torch::nn::detail::conv_padding_mode_t conv_padding_mode(ConvPadding padding);
 
 // transposed conv (k x k, stride 2, exactly doubling the size) [-> batch norm] -> ReLU (or ELU)
 torch::nn::Sequential upconv_relu(int64_t in, int64_t out, int64_t kernel, bool batch_norm,

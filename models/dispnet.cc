@@ -51,10 +51,13 @@ DispNetImpl::DispNetImpl(DispNetOptions opts) : options(opts) {
     // the upsampled coarser disparity.
     const int64_t skip = level >= 2 ? ch(kEncChannels[level - 2]) : 0;
     const int64_t disp = level <= 3 ? 1 : 0;
-    iconvs.push_back(register_module("icnv" + std::to_string(level), conv_relu(c + skip + disp, c, 3, 1, bn, act)));
+    const auto pad = options.decoder_padding;
+    iconvs.push_back(
+        register_module("icnv" + std::to_string(level), conv_relu(c + skip + disp, c, 3, 1, bn, act, pad)));
     if (level <= 4) {
-      disp_heads.push_back(register_module("disp" + std::to_string(level),
-                                           nn::Conv2d(nn::Conv2dOptions(c, 1, 3).padding(1))));
+      disp_heads.push_back(register_module(
+          "disp" + std::to_string(level),
+          nn::Conv2d(nn::Conv2dOptions(c, 1, 3).padding(1).padding_mode(conv_padding_mode(pad)))));
     }
     in = c;
   }

@@ -38,6 +38,11 @@ struct DispNetOptions {
   // ReLU, the paper's, or ELU, monodepth2's decoder's.
   Activation decoder_activation = Activation::ReLU;
   DispOutput disp_output = DispOutput::Linear;
+  // The padding of the decoder's 3 x 3 convolutions (iconvs and prediction
+  // layers; the transposed upconvs and the encoder keep zeros): zeros, the
+  // paper's, or replicate, so the border of a disparity is not computed
+  // from a frame of zeros.
+  ConvPadding decoder_padding = ConvPadding::Zeros;
 };
 
 struct DispNetOutput {

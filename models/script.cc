@@ -54,8 +54,19 @@ class Emitter {
       }
     } else if (auto* c = mod->as<nn::Conv2d>()) {
       const auto& o = c->options;
-      line(out + " = torch.conv2d(" + in + ", " + param(id + "_weight", c->weight) + ", " + param(id + "_bias", c->bias) +
-           ", " + ints(o.stride()) + ", " + pads(o.padding(), name) + ", " + ints(o.dilation()) + ", " + std::to_string(o.groups()) +
+      std::string x = in, padding = pads(o.padding(), name);
+      if (c10::get_if<torch::enumtype::kReplicate>(&o.padding_mode())) {
+        // The edge repeated, then an unpadded convolution (what Conv2d does for this mode).
+        const auto& p = *c10::get<torch::ExpandingArray<2>>(o.padding());
+        line(out + " = torch.replication_pad2d(" + in + ", [" + std::to_string(p[1]) + ", " + std::to_string(p[1]) +
+             ", " + std::to_string(p[0]) + ", " + std::to_string(p[0]) + "])");
+        x = out, padding = "[0, 0]";
+      } else {
+        TORCH_CHECK(c10::get_if<torch::enumtype::kZeros>(&o.padding_mode()), "script: ", name,
+                    " uses a padding mode this exporter does not write");
+      }
+      line(out + " = torch.conv2d(" + x + ", " + param(id + "_weight", c->weight) + ", " + param(id + "_bias", c->bias) +
+           ", " + ints(o.stride()) + ", " + padding + ", " + ints(o.dilation()) + ", " + std::to_string(o.groups()) +
            ")");
     } else if (auto* d = mod->as<nn::ConvTranspose2d>()) {
       const auto& o = d->options;

@@ -126,6 +126,7 @@ void check_dispnet_function(torch::serialize::InputArchive& root, const std::str
   ModelConfig ours;
   ours.decoder_activation = net->options.decoder_activation;
   ours.disp_output = net->options.disp_output;
+  ours.decoder_padding = net->options.decoder_padding;
   if (const auto d = dispnet_function_difference(saved.model, ours)) {
     fail(path, "its DispNet was trained with " + d->key + ": " + d->a + ", the config says " + d->b);
   }

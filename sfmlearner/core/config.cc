@@ -61,6 +61,7 @@ void visit(Config& c, Visitor& v) {
     v.choice("align", c.model.align, kAlignNames);
     v.choice("decoder_activation", c.model.decoder_activation, kActivationNames);
     v.choice("disp_output", c.model.disp_output, kDispOutputNames);
+    v.choice("decoder_padding", c.model.decoder_padding, kConvPaddingNames);
     v.field("explainability", c.model.explainability);
     v.choice("rotation", c.model.rotation, kRotationNames);
   });
@@ -402,6 +403,7 @@ models::DispNetOptions Config::dispnet_options() const {
   o.align = model.align;
   o.decoder_activation = model.decoder_activation;
   o.disp_output = model.disp_output;
+  o.decoder_padding = model.decoder_padding;
   return o;
 }
 
@@ -501,6 +503,10 @@ std::optional<ModelDifference> dispnet_function_difference(const ModelConfig& a,
   if (a.disp_output != b.disp_output) {
     return ModelDifference{"model.disp_output", name_of(a.disp_output, kDispOutputNames),
                            name_of(b.disp_output, kDispOutputNames)};
+  }
+  if (a.decoder_padding != b.decoder_padding) {
+    return ModelDifference{"model.decoder_padding", name_of(a.decoder_padding, kConvPaddingNames),
+                           name_of(b.decoder_padding, kConvPaddingNames)};
   }
   return std::nullopt;
 }

@@ -57,6 +57,8 @@ struct ModelConfig {
   models::Activation decoder_activation = models::Activation::ReLU;  // DispNet's decoder: relu (the paper) | elu
   // DispNet's output in (0.01, 10.01): linear, 10 sigmoid + 0.01 (the paper) | log, spaced evenly in log disparity
   models::DispOutput disp_output = models::DispOutput::Linear;
+  // DispNet's decoder convolutions pad with zeros (the paper) | replicate (the edge pixels)
+  models::ConvPadding decoder_padding = models::ConvPadding::Zeros;
   bool explainability = true;      // predict explainability masks (lambda_e > 0 to use them)
   geometry::RotationMode rotation = geometry::RotationMode::Euler;  // euler | quaternion
 };
@@ -169,8 +171,9 @@ Config parse_config(const std::string& yaml, const std::string& origin,
 Config parse_embedded_config(const std::string& yaml, const std::string& origin);
 
 // The DispNet options that change what its weights compute but not their
-// shapes (model.decoder_activation, model.disp_output): the first that
-// differs between a and b as {key, a's value, b's value}, or nothing.
+// shapes (model.decoder_activation, model.disp_output, model.decoder_padding):
+// the first that differs between a and b as {key, a's value, b's value}, or
+// nothing.
 struct ModelDifference {
   std::string key, a, b;
 };

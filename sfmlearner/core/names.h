@@ -29,6 +29,8 @@ inline constexpr NameTable<geometry::Padding, 2> kPaddingNames{
     {{geometry::Padding::Zeros, "zeros"}, {geometry::Padding::Border, "border"}}};
 inline constexpr NameTable<models::Activation, 2> kActivationNames{
     {{models::Activation::ReLU, "relu"}, {models::Activation::ELU, "elu"}}};
+inline constexpr NameTable<models::ConvPadding, 2> kConvPaddingNames{
+    {{models::ConvPadding::Zeros, "zeros"}, {models::ConvPadding::Replicate, "replicate"}}};
 inline constexpr NameTable<models::DispOutput, 2> kDispOutputNames{
     {{models::DispOutput::Linear, "linear"}, {models::DispOutput::Log, "log"}}};
 inline constexpr NameTable<BadSample, 2> kBadSampleNames{{{BadSample::Fail, "fail"}, {BadSample::Skip, "skip"}}};

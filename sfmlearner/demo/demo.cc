@@ -194,11 +194,11 @@ DemoResult run_demo(const DemoOptions& o) {
     }
     // The pose run starts from the depth run's DispNet: the same weights must compute the same function.
     const auto& m = config.model;
-    if (pose_config->train.init_networks == InitNetworks::Depth && dispnet_function_difference(m, pose_config->model)) {
-      fail(pose_config_path, std::string("model.decoder_activation and model.disp_output must be the depth config's (") +
-                                 name_of(m.decoder_activation, kActivationNames) + ", " +
-                                 name_of(m.disp_output, kDispOutputNames) +
-                                 "): the pose run starts from the depth run's DispNet");
+    if (pose_config->train.init_networks == InitNetworks::Depth) {
+      if (const auto d = dispnet_function_difference(m, pose_config->model)) {
+        fail(pose_config_path, d->key + " must be the depth config's (" + d->a + ", not " + d->b +
+                                   "): the pose run starts from the depth run's DispNet");
+      }
     }
   } else if (!o.pose_overrides.empty()) {
     fail("--pose-set", "a pose run to override, but there is none (--pose-config none, or no demo_pose.yaml "

@@ -349,13 +349,60 @@ TEST(DispNet, EluDecoderChangesOnlyTheDecodersNonlinearity) {
   }
 }
 
+// model.decoder_padding: replicate pads DispNet's 7 iconvs and 4 prediction
+// layers with their edge pixels; the encoder and the transposed upconvs keep
+// zeros. The same weights then give the same disparity inside and another at
+// the border, where a zero frame no longer enters.
+TEST(DispNet, ReplicatePaddingChangesOnlyTheDecodersBorder) {
+  DispNet zeros(DispNetOptions{0.25});
+  DispNet rep(DispNetOptions{0.25, false, Align::Resize, 0, Activation::ReLU, DispOutput::Linear,
+                             ConvPadding::Replicate});
+  int replicated = 0, zero_padded = 0;
+  for (auto& m : rep->modules(false)) {
+    if (auto* c = m->as<torch::nn::Conv2d>()) {
+      const bool r = c10::get_if<torch::enumtype::kReplicate>(&c->options.padding_mode()) != nullptr;
+      replicated += r, zero_padded += !r;
+    }
+  }
+  EXPECT_EQ(replicated, 11);   // icnv7..icnv1, disp4..disp1
+  EXPECT_EQ(zero_padded, 14);  // cnv1..cnv7b
+  for (auto& m : zeros->modules(false)) {
+    if (auto* c = m->as<torch::nn::Conv2d>()) {
+      EXPECT_NE(c10::get_if<torch::enumtype::kZeros>(&c->options.padding_mode()), nullptr);
+    }
+  }
+  {
+    torch::NoGradGuard no_grad;
+    randomise(zeros);
+    auto a = zeros->named_parameters();
+    for (auto& p : rep->named_parameters()) p.value().copy_(a[p.key()]);
+  }
+  torch::manual_seed(4);
+  const auto x = torch::rand({1, 3, 64, 64}) * 2 - 1;
+  const auto dz = zeros->forward(x).disparities[0];
+  const auto dr = rep->forward(x).disparities[0];
+  EXPECT_GT((dz - dr).abs().max().item<double>(), 1e-4);  // another function of the same weights
+  // Every decoder layer's border reaches the whole map at the coarse levels,
+  // so the difference is largest at the edge: its border row differs more
+  // than the middle rows.
+  const auto diff = (dz - dr).abs();
+  EXPECT_GT(diff.select(2, 0).mean().item<double>(), diff.slice(2, 28, 36).mean().item<double>());
+  dr.sum().backward();
+  for (const auto& p : rep->named_parameters()) {
+    ASSERT_TRUE(p.value().grad().defined()) << p.key();
+    EXPECT_GT(p.value().grad().abs().max().item<double>(), 0.0) << p.key();
+  }
+}
+
 TEST(Script, DispNetMatchesEagerAtAnySizeAndAfterSaving) {
   for (bool bn : {false, true}) {
     for (Align align : {Align::Resize, Align::Crop}) {
       for (Activation act : {Activation::ReLU, Activation::ELU}) {
-        // The log output where the network has ELUs too: each pairing is exported alike.
+        // The log output where the network has ELUs too, the replicated border where it crops:
+        // each pairing is exported alike.
         const auto form = act == Activation::ELU ? DispOutput::Log : DispOutput::Linear;
-        DispNet net(DispNetOptions{0.25, bn, align, 0, act, form});
+        const auto pad = align == Align::Crop ? ConvPadding::Replicate : ConvPadding::Zeros;
+        DispNet net(DispNetOptions{0.25, bn, align, 0, act, form, pad});
         randomise(net);
         net->eval();
         auto scripted = round_trip(script_dispnet(net));
@@ -381,8 +428,10 @@ TEST(Script, OptimizedDispNetMatchesEagerAtAnySize) {
     for (Align align : {Align::Resize, Align::Crop}) {
       for (Activation act : {Activation::ReLU, Activation::ELU}) {
         SCOPED_TRACE(act == Activation::ELU ? "elu, log output" : "relu");
+        SCOPED_TRACE(align == Align::Crop ? "crop, replicate padding" : "resize");
         const auto form = act == Activation::ELU ? DispOutput::Log : DispOutput::Linear;
-        DispNet net(DispNetOptions{0.25, bn, align, 0, act, form});
+        const auto pad = align == Align::Crop ? ConvPadding::Replicate : ConvPadding::Zeros;
+        DispNet net(DispNetOptions{0.25, bn, align, 0, act, form, pad});
         randomise(net);
         net->eval();
         auto fast = optimized_dispnet(net);

@@ -196,8 +196,7 @@ TEST(DemoCli, PoseConfigMustShareTheDepthRunsSize) {
                                           "/configs/demo.yaml --set model.disp_output=log --pose-set "
                                           "model.disp_output=linear");
   EXPECT_NE(form.exit_code, 0);
-  EXPECT_NE(form.output.find("demo_pose.yaml: model.decoder_activation and model.disp_output must be the depth "
-                             "config's"),
+  EXPECT_NE(form.output.find("demo_pose.yaml: model.disp_output must be the depth config's (log, not linear)"),
             std::string::npos)
       << form.output;
   EXPECT_FALSE(fs::exists(dir / "demo/world_kitti_raw"));

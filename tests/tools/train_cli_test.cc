@@ -537,6 +537,11 @@ TEST(TrainCli, BadConfigsGiveOneLineErrorsWithTheKeyPath) {
   const auto tanh = run_cli("train --config " + cfg + " --set model.disp_output=tanh");
   EXPECT_NE(tanh.output.find("key 'model.disp_output': expected linear or log, got tanh"), std::string::npos)
       << tanh.output;
+  const auto reflect = run_cli("train --config " + cfg + " --set model.decoder_padding=reflect");
+  EXPECT_EQ(reflect.exit_code, 1);
+  EXPECT_NE(reflect.output.find("key 'model.decoder_padding': expected zeros or replicate, got reflect"),
+            std::string::npos)
+      << reflect.output;
   const auto missing = run_cli("train --config " + (dir / "absent.yaml").string());
   EXPECT_EQ(missing.exit_code, 1);
   EXPECT_NE(missing.output.find("absent.yaml: file not found"), std::string::npos) << missing.output;
@@ -798,11 +803,12 @@ TEST(TrainCli, APoseRunStartsFromAnotherLengthsDispNetAndCanFreezeIt) {
   EXPECT_EQ(both.exit_code, 1);
   EXPECT_NE(both.output.find("do not match the config"), std::string::npos) << both.output;
   // The same shapes under another nonlinearity or output form compute something else: refused, named.
-  for (const std::string& key : {"decoder_activation=elu", "disp_output=log"}) {
+  for (const std::string& key : {"decoder_activation=elu", "disp_output=log", "decoder_padding=replicate"}) {
     const auto other = run_cli("train --config " + write_config(dir, pose_base + ", init_networks: depth}\n") +
                                " --set model." + key + " --out " + (dir / "other").string() + " --no-progress");
     EXPECT_EQ(other.exit_code, 1) << key;
-    const std::string theirs = key.substr(0, key.find('=')) == "decoder_activation" ? "relu" : "linear";
+    const std::string name = key.substr(0, key.find('='));
+    const std::string theirs = name == "decoder_activation" ? "relu" : name == "disp_output" ? "linear" : "zeros";
     EXPECT_NE(other.output.find("ckpt_00000002.pt: its DispNet was trained with model." + key.substr(0, key.find('=')) +
                                 ": " + theirs + ", the config says " + key.substr(key.find('=') + 1)),
               std::string::npos)
