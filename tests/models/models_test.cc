@@ -302,6 +302,14 @@ void randomise(Net& net) {
     if (b.is_floating_point()) b.copy_(0.5 + torch::rand_like(b));
 }
 
+// Random weights for `a`, and the same ones for `b` (two DispNets of one shape).
+void randomise_into(DispNet& a, DispNet& b) {
+  torch::NoGradGuard no_grad;
+  randomise(a);
+  auto from = a->named_parameters();
+  for (auto& p : b->named_parameters()) p.value().copy_(from[p.key()]);
+}
+
 torch::jit::Module round_trip(torch::jit::Module m) {
   std::stringstream ss;
   m.save(ss);
@@ -331,12 +339,7 @@ TEST(DispNet, EluDecoderChangesOnlyTheDecodersNonlinearity) {
     EXPECT_NE(elu->named_children()[name]->as<torch::nn::Sequential>()->ptr(1)->as<torch::nn::ELU>(), nullptr) << name;
   }
   ASSERT_EQ(relu->parameters().size(), elu->parameters().size());
-  {
-    torch::NoGradGuard no_grad;
-    randomise(relu);
-    auto a = relu->named_parameters();
-    for (auto& p : elu->named_parameters()) p.value().copy_(a[p.key()]);
-  }
+  randomise_into(relu, elu);
   torch::manual_seed(3);
   const auto x = torch::rand({2, 3, 64, 64}) * 2 - 1;
   const auto dr = relu->forward(x).disparities[0];
@@ -371,12 +374,7 @@ TEST(DispNet, ReplicatePaddingChangesOnlyTheDecodersBorder) {
       EXPECT_NE(c10::get_if<torch::enumtype::kZeros>(&c->options.padding_mode()), nullptr);
     }
   }
-  {
-    torch::NoGradGuard no_grad;
-    randomise(zeros);
-    auto a = zeros->named_parameters();
-    for (auto& p : rep->named_parameters()) p.value().copy_(a[p.key()]);
-  }
+  randomise_into(zeros, rep);
   torch::manual_seed(4);
   const auto x = torch::rand({1, 3, 64, 64}) * 2 - 1;
   const auto dz = zeros->forward(x).disparities[0];
