@@ -123,11 +123,7 @@ void check_dispnet_function(torch::serialize::InputArchive& root, const std::str
   c10::IValue cfg;
   if (!root.try_read("config", cfg) || !cfg.isString()) return;
   const Config saved = parse_embedded_config(cfg.toStringRef(), path + " (embedded config)");
-  ModelConfig ours;
-  ours.decoder_activation = net->options.decoder_activation;
-  ours.disp_output = net->options.disp_output;
-  ours.decoder_padding = net->options.decoder_padding;
-  if (const auto d = dispnet_function_difference(saved.model, ours)) {
+  if (const auto d = dispnet_function_difference(saved.dispnet_options(), net->options)) {
     fail(path, "its DispNet was trained with " + d->key + ": " + d->a + ", the config says " + d->b);
   }
 }

@@ -495,20 +495,16 @@ std::string to_yaml(const Config& config) {
   return std::string(w.out().c_str()) + "\n";
 }
 
-std::optional<ModelDifference> dispnet_function_difference(const ModelConfig& a, const ModelConfig& b) {
-  if (a.decoder_activation != b.decoder_activation) {
-    return ModelDifference{"model.decoder_activation", name_of(a.decoder_activation, kActivationNames),
-                           name_of(b.decoder_activation, kActivationNames)};
-  }
-  if (a.disp_output != b.disp_output) {
-    return ModelDifference{"model.disp_output", name_of(a.disp_output, kDispOutputNames),
-                           name_of(b.disp_output, kDispOutputNames)};
-  }
-  if (a.decoder_padding != b.decoder_padding) {
-    return ModelDifference{"model.decoder_padding", name_of(a.decoder_padding, kConvPaddingNames),
-                           name_of(b.decoder_padding, kConvPaddingNames)};
-  }
-  return std::nullopt;
+std::optional<ModelDifference> dispnet_function_difference(const models::DispNetOptions& a,
+                                                           const models::DispNetOptions& b) {
+  std::optional<ModelDifference> d;
+  auto check = [&](const char* key, auto member, const auto& names) {
+    if (!d && a.*member != b.*member) d = ModelDifference{key, name_of(a.*member, names), name_of(b.*member, names)};
+  };
+  check("model.decoder_activation", &models::DispNetOptions::decoder_activation, kActivationNames);
+  check("model.disp_output", &models::DispNetOptions::disp_output, kDispOutputNames);
+  check("model.decoder_padding", &models::DispNetOptions::decoder_padding, kConvPaddingNames);
+  return d;
 }
 
 }  // namespace sfm

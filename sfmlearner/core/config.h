@@ -177,7 +177,8 @@ Config parse_embedded_config(const std::string& yaml, const std::string& origin)
 struct ModelDifference {
   std::string key, a, b;
 };
-std::optional<ModelDifference> dispnet_function_difference(const ModelConfig& a, const ModelConfig& b);
+std::optional<ModelDifference> dispnet_function_difference(const models::DispNetOptions& a,
+                                                           const models::DispNetOptions& b);
 // Every key with its resolved value, as YAML.
 std::string to_yaml(const Config& config);
 

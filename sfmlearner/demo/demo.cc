@@ -193,9 +193,8 @@ DemoResult run_demo(const DemoOptions& o) {
                              "(--pose-config none: one model)");
     }
     // The pose run starts from the depth run's DispNet: the same weights must compute the same function.
-    const auto& m = config.model;
     if (pose_config->train.init_networks == InitNetworks::Depth) {
-      if (const auto d = dispnet_function_difference(m, pose_config->model)) {
+      if (const auto d = dispnet_function_difference(config.dispnet_options(), pose_config->dispnet_options())) {
         fail(pose_config_path, d->key + " must be the depth config's (" + d->a + ", not " + d->b +
                                    "): the pose run starts from the depth run's DispNet");
       }
