@@ -803,7 +803,7 @@ TEST(TrainCli, APoseRunStartsFromAnotherLengthsDispNetAndCanFreezeIt) {
   EXPECT_EQ(both.exit_code, 1);
   EXPECT_NE(both.output.find("do not match the config"), std::string::npos) << both.output;
   // The same shapes under another nonlinearity or output form compute something else: refused, named.
-  for (const std::string& key : {"decoder_activation=elu", "disp_output=log", "decoder_padding=replicate"}) {
+  for (const std::string key : {"decoder_activation=elu", "disp_output=log", "decoder_padding=replicate"}) {
     const auto other = run_cli("train --config " + write_config(dir, pose_base + ", init_networks: depth}\n") +
                                " --set model." + key + " --out " + (dir / "other").string() + " --no-progress");
     EXPECT_EQ(other.exit_code, 1) << key;
