@@ -52,6 +52,62 @@ nn::Sequential upconv_relu(int64_t in, int64_t out, int64_t kernel, bool batch_n
   return seq;
 }
 
+namespace {
+
+struct HeadGradConv : torch::autograd::Function<HeadGradConv> {
+  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& head,
+                               const torch::Tensor& tail, const torch::Tensor& weight, const torch::Tensor& bias,
+                               int64_t stride, int64_t padding) {
+    const auto x = torch::cat({head, tail}, 1);
+    ctx->save_for_backward({x, weight});
+    ctx->saved_data["head_channels"] = head.size(1);
+    ctx->saved_data["stride"] = stride;
+    ctx->saved_data["padding"] = padding;
+    // An empty bias stands for none (a custom function's inputs must all be defined).
+    const bool has_bias = bias.numel() > 0;
+    ctx->saved_data["bias"] = has_bias;
+    return at::convolution(x, weight, has_bias ? bias : torch::Tensor(), {stride, stride}, {padding, padding}, {1, 1}, false, {0, 0}, 1);
+  }
+
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grads) {
+    const auto saved = ctx->get_saved_variables();
+    const auto &x = saved[0], &weight = saved[1];
+    const int64_t c = ctx->saved_data["head_channels"].toInt(), s = ctx->saved_data["stride"].toInt(),
+                  p = ctx->saved_data["padding"].toInt();
+    const bool has_bias = ctx->saved_data["bias"].toBool();
+    const auto& g = grads[0];
+    const std::vector<int64_t> bias_sizes{weight.size(0)};
+    // The weight and bias as autograd's convolution computes them, without the input's gradient.
+    auto [unused_input, grad_weight, grad_bias] =
+        at::convolution_backward(g, x, weight, has_bias ? c10::OptionalIntArrayRef(bias_sizes) : c10::nullopt,
+                                 {s, s}, {p, p}, {1, 1}, false, {0, 0}, 1, {false, true, has_bias});
+    // The input's gradient for head's channels only.
+    auto grad_head = std::get<0>(at::convolution_backward(g, x.narrow(1, 0, c), weight.narrow(1, 0, c).contiguous(),
+                                                          c10::nullopt, {s, s}, {p, p}, {1, 1}, false, {0, 0}, 1,
+                                                          {true, false, false}));
+    return {grad_head, torch::Tensor(), grad_weight, has_bias ? grad_bias : torch::Tensor(), torch::Tensor(),
+            torch::Tensor()};
+  }
+};
+
+}  // namespace
+
+torch::Tensor conv2d_head_grad(const torch::Tensor& head, const torch::Tensor& tail, const torch::Tensor& weight,
+                               const torch::Tensor& bias, int64_t stride, int64_t padding) {
+  TORCH_CHECK(head.dim() == 4 && tail.dim() == 4 && weight.dim() == 4 &&
+                  head.size(1) + tail.size(1) == weight.size(1),
+              "conv2d_head_grad: head ", head.sizes(), " and tail ", tail.sizes(), " must together have the ",
+              "weight's ", weight.sizes(), " input channels");
+  TORCH_CHECK(!tail.requires_grad(), "conv2d_head_grad: tail must not need a gradient");
+  if (!torch::GradMode::is_enabled() || !head.requires_grad()) {
+    return at::convolution(torch::cat({head, tail}, 1), weight, bias, {stride, stride}, {padding, padding}, {1, 1},
+                           false, {0, 0}, 1);
+  }
+  return HeadGradConv::apply(head, tail, weight, bias.defined() ? bias : torch::empty({0}, weight.options()), stride,
+                             padding);
+}
+
 SubpixelForm subpixel_form(const torch::Tensor& weight, const torch::Tensor& bias) {
   TORCH_CHECK(weight.dim() == 4 && weight.size(2) == weight.size(3) && weight.size(2) % 2 == 1,
               "subpixel_form: expected an odd square weight [Cin,Cout,k,k], got ", weight.sizes());

@@ -69,6 +69,17 @@ torch::Tensor upconv_forward(torch::nn::Sequential& block, const torch::Tensor& 
 // Brings x [B,C,h,w] to the spatial size of ref [B,*,H,W]; a no-op when equal.
 torch::Tensor align_to(const torch::Tensor& x, const torch::Tensor& ref, Align align);
 
+// conv2d(cat(head, tail), weight, bias) with "same" padding, where only
+// head's channels need a gradient: tail (a parameter-free input such as
+// PoseExpNet's cost volume) is a constant of the step. Autograd's own
+// convolution would compute the input's gradient for every channel of the
+// concatenation (at the demo's size 361 channels for the 4 of conv1's
+// features); this computes it for head's alone. The forward and the weight's
+// and bias's gradients are the same ATen calls as the module's, so they are
+// bit for bit the same; head's gradient is the same sums up to float rounding.
+torch::Tensor conv2d_head_grad(const torch::Tensor& head, const torch::Tensor& tail, const torch::Tensor& weight,
+                               const torch::Tensor& bias, int64_t stride, int64_t padding);
+
 // Xavier/Glorot-uniform weights and zero biases for every conv and transposed
 // conv of a module, as the reference code initialises them.
 void init_weights(torch::nn::Module& module);

@@ -217,11 +217,19 @@ PoseExpOutput PoseExpNetImpl::forward(const torch::Tensor& target, const torch::
   std::vector<torch::Tensor> feats{x};  // input, conv1 .. conv7
   torch::Tensor costs;
   for (size_t i = 0; i < encoder.size(); ++i) {
-    x = encoder[i]->forward(x);
+    if (i == 1 && costs.defined()) {
+      // conv2 over [conv1's features, the cost volume]: the volume is a
+      // constant of the step, so its channels get no input gradient.
+      const auto& conv = *encoder[i]->ptr<nn::Conv2dImpl>(0);
+      x = conv2d_head_grad(x, costs, conv.weight, conv.bias, conv.options.stride()->at(0),
+                           (kEncKernels[i] - 1) / 2);
+      for (auto it = encoder[i]->begin() + 1; it != encoder[i]->end(); ++it) x = it->forward(x);
+    } else {
+      x = encoder[i]->forward(x);
+    }
     feats.push_back(x);
     if (i == 0 && options.input == PoseInput::CostVolume) {
       costs = photometric_cost_volume(target, sources, options.cost_radius);
-      x = torch::cat({x, costs}, 1);
     }
   }
   auto pose = pose_pred->forward(x).mean({2, 3});

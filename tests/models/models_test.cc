@@ -4,6 +4,7 @@
 #include "models/dispnet.h"
 #include "models/posexpnet.h"
 #include "models/script.h"
+#include "tests/gradcheck.h"
 
 #include <cmath>
 #include <sstream>
@@ -629,6 +630,65 @@ TEST(PoseExpNet, FusedCostVolumeIsTheUnfoldFormBitForBit) {
   const auto t = torch::rand({1, 3, 16, 40}, torch::requires_grad()), s = torch::rand({1, 6, 16, 40});
   photometric_cost_volume(t, s).sum().backward();
   EXPECT_GT(t.grad().abs().sum().item<double>(), 0.0);
+}
+
+// PoseExpNet's conv2 over [conv1's features, the cost volume] computes the
+// input gradient for the features alone: the same forward and weight and
+// bias gradients as the module's convolution over the concatenation, bit for
+// bit; the features' gradient to float rounding and, in float64, the
+// finite differences'; and the network's output is the no-grad path's.
+TEST(PoseExpNet, CostVolumeGetsNoInputGradientAndConv2IsTheModulesConvolution) {
+  torch::manual_seed(12);
+  namespace F = torch::nn::functional;
+  for (const bool with_bias : {true, false}) {
+    const auto head = torch::randn({4, 4, 32, 104}, torch::requires_grad());
+    const auto tail = torch::rand({4, 357, 32, 104});
+    const auto weight = (torch::randn({8, 361, 5, 5}) * 0.05).requires_grad_(true);
+    const auto bias = with_bias ? torch::randn({8}, torch::requires_grad()) : torch::Tensor();
+    const auto upstream = torch::randn({4, 8, 16, 52});
+    const auto ours = conv2d_head_grad(head, tail, weight, bias, 2, 2);
+    const auto h2 = head.detach().clone().requires_grad_(true), w2 = weight.detach().clone().requires_grad_(true);
+    const auto b2 = with_bias ? bias.detach().clone().requires_grad_(true) : torch::Tensor();
+    const auto module_form =
+        F::conv2d(torch::cat({h2, tail}, 1), w2, F::Conv2dFuncOptions().bias(b2).stride(2).padding(2));
+    ASSERT_TRUE(torch::equal(ours, module_form)) << (ours - module_form).abs().max().item<double>();
+    (ours * upstream).sum().backward();
+    (module_form * upstream).sum().backward();
+    EXPECT_TRUE(torch::equal(weight.grad(), w2.grad())) << (weight.grad() - w2.grad()).abs().max().item<double>();
+    if (with_bias) EXPECT_TRUE(torch::equal(bias.grad(), b2.grad()));
+    EXPECT_GT(head.grad().abs().max().item<double>(), 0.1);
+    EXPECT_LT((head.grad() - h2.grad()).abs().max().item<double>(), 1e-5 * h2.grad().abs().max().item<double>());
+  }
+  const auto tail = torch::rand({2, 3, 7, 9}, torch::kDouble);
+  const double err = sfm::testing::max_gradient_error(
+      [&](const std::vector<torch::Tensor>& in) {
+        return (conv2d_head_grad(in[0], tail, in[1], in[2], 2, 1) * torch::linspace(-1, 2, 20, torch::kDouble).view({1, 1, 4, 5}))
+            .sum();
+      },
+      {torch::randn({2, 2, 7, 9}), torch::randn({1, 5, 3, 3}), torch::randn({1})}, 200);
+  EXPECT_LT(err, 1e-7);
+  EXPECT_THROW(conv2d_head_grad(torch::randn({1, 2, 7, 9}), tail.narrow(0, 0, 1).to(torch::kFloat).requires_grad_(true),
+                                torch::randn({1, 5, 3, 3}), {}, 2, 1),
+               c10::Error);
+
+  // In the network: with a gradient, the same pose and masks as without.
+  PoseExpNetOptions o;
+  o.num_sources = 4;
+  o.width = 0.25;
+  o.input = PoseInput::CostVolume;
+  o.cost_radius = 8;
+  PoseExpNet net(o);
+  const auto tgt = torch::rand({2, 3, 64, 208}) * 2 - 1, src = torch::rand({2, 12, 64, 208}) * 2 - 1;
+  const auto trained = net->forward(tgt, src);
+  ASSERT_TRUE(trained.pose.requires_grad());
+  torch::Tensor plain;
+  {
+    torch::NoGradGuard no_grad;
+    plain = net->forward(tgt, src).pose;
+  }
+  EXPECT_TRUE(torch::equal(trained.pose.detach(), plain));
+  trained.pose.sum().backward();
+  EXPECT_GT(net->encoder[0]->ptr<torch::nn::Conv2dImpl>(0)->weight.grad().abs().sum().item<double>(), 0.0);
 }
 
 // model.cost_radius widens the volume: a shift of 6 half-resolution pixels,
