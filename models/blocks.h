@@ -73,7 +73,7 @@ torch::Tensor align_to(const torch::Tensor& x, const torch::Tensor& ref, Align a
 // head's channels need a gradient: tail (a parameter-free input such as
 // PoseExpNet's cost volume) is a constant of the step. Autograd's own
 // convolution would compute the input's gradient for every channel of the
-// concatenation (at the demo's size 361 channels for the 4 of conv1's
+// concatenation (at the demo's size 310 channels for the 4 of conv1's
 // features); this computes it for head's alone. The forward and the weight's
 // and bias's gradients are the same ATen calls as the module's, so they are
 // bit for bit the same; head's gradient is the same sums up to float rounding.
