@@ -2,7 +2,6 @@
 // launch` and ranks started by hand with torchrun's environment variables.
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <fstream>
 
 #include "sfmlearner/core/checkpoint.h"
@@ -131,17 +130,31 @@ TEST(Distributed, KillingARankStopsTheOtherWithAMessage) {
   const std::string cfg = config(dir, 2, 100000, "");
   const std::string cli = SFM_CLI;
   const std::string env = "WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=29613 ";
-  // Rank 1 is killed with SIGKILL two seconds into training; rank 0 must exit non-zero, naming the failure.
-  const auto t0 = std::chrono::steady_clock::now();
+  // Rank 1 is killed with SIGKILL once rank 0 has logged two steps, so both
+  // ranks are past the rendezvous (a fixed 6 s delay could kill rank 1 before
+  // it joined on a loaded machine, and rank 0 then fails to join instead);
+  // rank 0 must exit non-zero, naming the failed collective, well within its
+  // 20 s timeout plus start-up.
+  const std::string metrics = (dir / "run" / "metrics.csv").string();
+  const std::string wait_two_steps = "for i in $(seq 1200); do [ \"$(wc -l < " + metrics +
+                                     " 2>/dev/null || echo 0)\" -ge 3 ] && break; sleep 0.1; done; ";
   const auto r = run_shell("{ (" + env + "RANK=1 " + cli + " --threads 1 train --config " + cfg + " --out " +
-                           (dir / "run").string() + " --no-progress > /dev/null 2>&1 & p=$!; sleep 6; kill -9 $p) & " +
-                           env + "RANK=0 timeout 120 " + cli + " --threads 1 train --config " + cfg + " --out " +
-                           (dir / "run").string() + " --no-progress; echo rank0_exit=$?; wait; } 2>&1");
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+                           (dir / "run").string() + " --no-progress > /dev/null 2>&1 & p=$!; " + wait_two_steps +
+                           "echo killing_rank1_at=$(date +%s.%N); kill -9 $p) & " + env + "RANK=0 timeout 120 " + cli +
+                           " --threads 1 train --config " + cfg + " --out " + (dir / "run").string() +
+                           " --no-progress; echo rank0_exit=$? rank0_done_at=$(date +%s.%N); wait; } 2>&1");
   EXPECT_EQ(r.output.find("rank0_exit=0"), std::string::npos) << r.output;
   EXPECT_EQ(r.output.find("rank0_exit=124"), std::string::npos) << "rank 0 hung: " << r.output;
   EXPECT_NE(r.output.find("failed on rank 0"), std::string::npos) << r.output;
-  EXPECT_LT(seconds, 60) << r.output;
+  // Rank 0 stops within its 20 s collective timeout (plus slack) of the kill.
+  auto stamp = [&](const std::string& key) {
+    const auto at = r.output.find(key);
+    return at == std::string::npos ? -1.0 : std::stod(r.output.substr(at + key.size()));
+  };
+  const double killed = stamp("killing_rank1_at="), done = stamp("rank0_done_at=");
+  ASSERT_GT(killed, 0) << r.output;
+  ASSERT_GT(done, 0) << r.output;
+  EXPECT_LT(done - killed, 40) << r.output;
 }
 
 }  // namespace
