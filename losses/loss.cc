@@ -72,11 +72,17 @@ Tensor ssim_distance_reference(const Tensor& x, const Tensor& y) {
 
 Tensor photometric_error(const Tensor& warped, const Tensor& target, double ssim_weight) {
   if (ssim_weight <= 0) return (warped - target).abs().mean(1, true);  // the reference: L1 on [-1, 1]
+  if (warped.device().is_cpu()) return photometric_error_fused(warped, target, ssim_weight);
+  return photometric_error_reference(warped, target, ssim_weight);
+}
+
+Tensor photometric_error_reference(const Tensor& warped, const Tensor& target, double ssim_weight) {
+  if (ssim_weight <= 0) return (warped - target).abs().mean(1, true);
   // SSIM's constants (0.01^2, 0.03^2) assume intensities in [0, 1], as in
   // monodepth2; on [-1, 1] mid-grey means sit near 0 and its luminance term
   // becomes unstable. Both terms are taken on [0, 1].
   const auto w = (warped + 1) * 0.5, t = (target + 1) * 0.5;
-  return (ssim_weight * ssim_distance(w, t) + (1 - ssim_weight) * (w - t).abs()).mean(1, true);
+  return (ssim_weight * ssim_distance_reference(w, t) + (1 - ssim_weight) * (w - t).abs()).mean(1, true);
 }
 
 namespace {

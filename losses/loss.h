@@ -82,7 +82,13 @@ torch::Tensor ssim_distance(const torch::Tensor& x, const torch::Tensor& y);
 // The same from ATen operations (reflect pad, 3x3 average pooling): the straightforward objective.
 torch::Tensor ssim_distance_reference(const torch::Tensor& x, const torch::Tensor& y);
 // Per-pixel photometric error averaged over channels: [B,C,h,w] x 2 -> [B,1,h,w].
+// With ssim_weight > 0, on the CPU, one fused kernel each way (losses/ssim.cc).
 torch::Tensor photometric_error(const torch::Tensor& warped, const torch::Tensor& target, double ssim_weight);
+// The same from ATen operations and ssim_distance_reference: the straightforward objective.
+torch::Tensor photometric_error_reference(const torch::Tensor& warped, const torch::Tensor& target,
+                                          double ssim_weight);
+// The fused form, CPU only: ssim_weight (1 - SSIM) / 2 + (1 - ssim_weight) |w - t| on [0, 1] intensities.
+torch::Tensor photometric_error_fused(const torch::Tensor& warped, const torch::Tensor& target, double ssim_weight);
 // Cross-entropy of each logit pair against label 1 ("explainable"), averaged
 // over pixels and summed over sources. logits [B,2N,h,w].
 torch::Tensor explainability_regulariser(const torch::Tensor& logits);
