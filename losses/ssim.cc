@@ -82,6 +82,30 @@ inline bool ssim_grads(const Moments<T>& m, T go, MomentGrads<T>& out) {
   return true;
 }
 
+// One plane's SSIM backward: each output pixel's gradient (gp[k] * scale)
+// onto the nine pixels its window read (through the reflection, so a border
+// pixel read twice gets both).
+template <typename T>
+void ssim_plane_backward(const T* xp, const T* yp, const T* gp, T scale, T* gxp, T* gyp, int64_t h, int64_t w) {
+  for (int64_t i = 0; i < h; ++i) {
+    for (int64_t j = 0; j < w; ++j) {
+      const T go = gp[i * w + j] * scale;
+      if (go == 0) continue;
+      MomentGrads<T> mg;
+      if (!ssim_grads(moments(xp, yp, h, w, i, j), go, mg)) continue;
+      constexpr T inv = T(1) / T(9);
+      for (int64_t di = -1; di <= 1; ++di) {
+        const int64_t r = reflect(i + di, h) * w;
+        for (int64_t dj = -1; dj <= 1; ++dj) {
+          const int64_t k = r + reflect(j + dj, w);
+          if (gxp) gxp[k] += inv * (mg.gmx + 2 * xp[k] * mg.gsxx + yp[k] * mg.gsxy);
+          if (gyp) gyp[k] += inv * (mg.gmy + 2 * yp[k] * mg.gsyy + xp[k] * mg.gsxy);
+        }
+      }
+    }
+  }
+}
+
 template <typename T>
 void forward_kernel(const T* x, const T* y, T* out, int64_t planes, int64_t h, int64_t w) {
   at::parallel_for(0, planes, 1, [&](int64_t begin, int64_t end) {
@@ -97,33 +121,14 @@ void forward_kernel(const T* x, const T* y, T* out, int64_t planes, int64_t h, i
   });
 }
 
-// d loss / d x and d y from d loss / d out. Per output pixel the gradients of
-// the window's moments, then each onto the nine pixels the window read
-// (through the reflection, so a border pixel read twice gets both).
+// d loss / d x and d y from d loss / d out, plane by plane.
 template <typename T>
 void backward_kernel(const T* x, const T* y, const T* g, T* gx, T* gy, int64_t planes, int64_t h, int64_t w) {
   at::parallel_for(0, planes, 1, [&](int64_t begin, int64_t end) {
     for (int64_t p = begin; p < end; ++p) {
       const int64_t off = p * h * w;
       const T *xp = x + off, *yp = y + off, *gp = g + off;
-      T *gxp = gx ? gx + off : nullptr, *gyp = gy ? gy + off : nullptr;
-      for (int64_t i = 0; i < h; ++i) {
-        for (int64_t j = 0; j < w; ++j) {
-          const T go = gp[i * w + j];
-          if (go == 0) continue;
-          MomentGrads<T> mg;
-          if (!ssim_grads(moments(xp, yp, h, w, i, j), go, mg)) continue;
-          constexpr T inv = T(1) / T(9);
-          for (int64_t di = -1; di <= 1; ++di) {
-            const int64_t r = reflect(i + di, h) * w;
-            for (int64_t dj = -1; dj <= 1; ++dj) {
-              const int64_t k = r + reflect(j + dj, w);
-              if (gxp) gxp[k] += inv * (mg.gmx + 2 * xp[k] * mg.gsxx + yp[k] * mg.gsxy);
-              if (gyp) gyp[k] += inv * (mg.gmy + 2 * yp[k] * mg.gsyy + xp[k] * mg.gsxy);
-            }
-          }
-        }
-      }
+      ssim_plane_backward(xp, yp, gp, T(1), gx ? gx + off : nullptr, gy ? gy + off : nullptr, h, w);
     }
   });
 }
@@ -211,23 +216,7 @@ void photometric_backward(const T* x, const T* y, const T* g, T* gx, T* gy, int6
         const int64_t off = p * n + c * hw;
         const T *xp = xu.data() + c * hw, *yp = yu.data() + c * hw;
         T *gxp = gx ? gx + off : nullptr, *gyp = gy ? gy + off : nullptr;
-        for (int64_t i = 0; i < h; ++i) {
-          for (int64_t j = 0; j < w; ++j) {
-            const T go = gm[i * w + j] * alpha;
-            if (go == 0) continue;
-            MomentGrads<T> mg;
-            if (!ssim_grads(moments(xp, yp, h, w, i, j), go, mg)) continue;
-            constexpr T inv = T(1) / T(9);
-            for (int64_t di = -1; di <= 1; ++di) {
-              const int64_t r = reflect(i + di, h) * w;
-              for (int64_t dj = -1; dj <= 1; ++dj) {
-                const int64_t k = r + reflect(j + dj, w);
-                if (gxp) gxp[k] += inv * (mg.gmx + 2 * xp[k] * mg.gsxx + yp[k] * mg.gsxy);
-                if (gyp) gyp[k] += inv * (mg.gmy + 2 * yp[k] * mg.gsyy + xp[k] * mg.gsxy);
-              }
-            }
-          }
-        }
+        ssim_plane_backward(xp, yp, gm.data(), alpha, gxp, gyp, h, w);
         for (int64_t k = 0; k < hw; ++k) {
           const T d = xp[k] - yp[k];
           const T gl1 = gm[k] * beta * T((d > 0) - (d < 0));
