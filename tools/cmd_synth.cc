@@ -27,6 +27,10 @@ void add_synth_command(CLI::App& app) {
   cmd->add_option("--height", o->height, "Image height")->capture_default_str();
   cmd->add_option("--seed", o->seed, "Scene seed (everything is deterministic in it)")->capture_default_str();
   cmd->add_option("--moving-cars", o->moving_cars, "Independently moving cars")->capture_default_str();
+  cmd->add_option("--waiting-cars", o->waiting_cars,
+                  "Static cars per 100 m standing in the other lane, in view ahead (queued traffic)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 20.0));
   cmd->add_flag("--lighting-change", o->lighting_change, "Slow global brightness changes");
   cmd->add_option("--cameras", o->cameras, "Colour cameras to render (2, 3)")->delimiter(',')->capture_default_str();
   cmd->add_option("--date", o->date, "kitti_raw: date folder")->capture_default_str();

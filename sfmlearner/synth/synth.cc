@@ -464,6 +464,34 @@ Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
     m.cabin.center = Vector3d(0, 1.15, 0);
     sc.movers.push_back(m);
   }
+  if (o.waiting_cars > 0) {
+    // Cars standing in the other lane, as in a queue at a light: static
+    // obstacles ahead near the middle of the view, which the kerbs' parked
+    // cars never are. A generator of their own, so the rest of the scene is
+    // the same as without them.
+    std::seed_seq wseq{static_cast<uint32_t>(o.seed), 0x3a17c0deu};
+    std::mt19937_64 wrng(wseq);
+    auto wu = [&](double a, double b) { return a + (b - a) * u(wrng); };
+    for (double cs = s_lo + wu(0, 100 / o.waiting_cars); cs < s_hi; cs += wu(0.5, 1.5) * 100 / o.waiting_cars) {
+      const double lat = -(sc.road_offset_at(cs) + sc.road_half * wu(0.4, 0.6));
+      Vector3d pos, f;
+      sc.path.at(cs, lat, pos, f);
+      const Vector3d color = random_color(wrng, 0.2, 0.9, 0.6);
+      Box body = make_box(pos, f, Vector3d(4.2, 0.9, 1.8), 0.25, kCar, color, ++next_seed);
+      // Never on the camera's path (a turn can bring the other lane across it).
+      bool clear = true;
+      for (const auto& q : sc.path.p) {
+        const Vector3d d = body.R.transpose() * (q - body.center);
+        const double ex = std::max(0.0, std::abs(d.x()) - body.half.x()), ez = std::max(0.0, std::abs(d.z()) - body.half.z());
+        if (std::hypot(ex, ez) < 1.6) clear = false;
+      }
+      if (!clear) continue;
+      sc.statics.push_back(body);
+      Vector3d cpos, cf;
+      sc.path.at(cs - 0.3, lat, cpos, cf);
+      sc.statics.push_back(make_box(cpos, cf, Vector3d(2.2, 0.55, 1.6), 1.15, kCarCabin, color * 0.5, ++next_seed));
+    }
+  }
   return sc;
 }
 

@@ -40,6 +40,7 @@ struct SynthOptions {
   int height = 375;
   uint64_t seed = 0;
   int moving_cars = 0;                // independently moving cars (exercise the explainability mask)
+  double waiting_cars = 0;            // static cars per 100 m standing in the other lane (e.g. queued at a light)
   bool lighting_change = false;       // slow global brightness change over the sequence
   std::vector<int> cameras{2, 3};     // colour cameras to render
   std::string date = "2011_09_26";

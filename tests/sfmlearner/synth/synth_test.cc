@@ -222,6 +222,45 @@ TEST(Synth, CommandLineWritesADriveThatPrepareReads) {
   EXPECT_NE(bad.output.find("/no/such/poses.txt: file not found"), std::string::npos) << bad.output;
 }
 
+// --waiting-cars: static cars in the other lane, ahead of the camera; the
+// rest of the scene and the drive are as without them.
+TEST(Synth, WaitingCarsStandInTheOtherLaneAndLeaveTheRestAsItWas) {
+  TempDir a, b;
+  auto run = [](const fs::path& out, double waiting) {
+    auto o = small(out);
+    o.frames = 6;
+    o.width = 208;
+    o.height = 64;
+    o.cameras = {2};
+    o.velodyne = false;
+    o.seed = 4;
+    o.waiting_cars = waiting;
+    return generate(o);
+  };
+  const fs::path da = run(a.path(), 0).drive_dir, db = run(b.path(), 20).drive_dir;
+  EXPECT_EQ(read_text_file((da / "ground_truth/poses_02.txt").string()),
+            read_text_file((db / "ground_truth/poses_02.txt").string()));
+  double changed = 0, changed_col = 0, pixels = 0;
+  for (int i = 0; i < 6; ++i) {
+    auto za = depth(da / "ground_truth/depth_02" / frame(i, "png")), zb = depth(db / "ground_truth/depth_02" / frame(i, "png"));
+    za = torch::where(za.eq(0), torch::full_like(za, 1e5), za);  // the sky
+    zb = torch::where(zb.eq(0), torch::full_like(zb, 1e5), zb);
+    // Cars only occlude: nothing is farther than it was.
+    EXPECT_LE((zb - za).max().item<double>(), 0.02) << "frame " << i;
+    const auto nearer = (za - zb).gt(0.5).to(torch::kDouble);
+    const auto cols = torch::arange(za.size(3), torch::kDouble).view({1, 1, 1, -1});
+    changed += nearer.sum().item<double>();
+    changed_col += (nearer * cols).sum().item<double>();
+    pixels += static_cast<double>(za.numel());
+    // The camera's own lane stays clear: the bottom middle of the view is as it was.
+    EXPECT_EQ(nearer.narrow(2, 48, 16).narrow(3, 96, 16).sum().item<double>(), 0) << "frame " << i;
+  }
+  std::printf("waiting cars: %.1f %% of pixels nearer, mean column %.1f of 208\n", 100 * changed / pixels,
+              changed_col / std::max(changed, 1.0));
+  EXPECT_GT(changed / pixels, 0.005);
+  EXPECT_LT(changed_col / changed, 0.45 * 208);  // in the other lane: left of the middle
+}
+
 TEST(Synth, StopAndGoStandsStillForTenFrames) {
   SynthOptions o;
   o.trajectory = "stop_and_go";
