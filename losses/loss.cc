@@ -72,7 +72,7 @@ Tensor ssim_distance_reference(const Tensor& x, const Tensor& y) {
 
 Tensor photometric_error(const Tensor& warped, const Tensor& target, double ssim_weight) {
   if (ssim_weight <= 0) return (warped - target).abs().mean(1, true);  // the reference: L1 on [-1, 1]
-  if (warped.device().is_cpu()) return photometric_error_fused(warped, target, ssim_weight);
+  if (warped.is_cpu() && target.is_cpu()) return photometric_error_fused(warped, target, ssim_weight);
   return photometric_error_reference(warped, target, ssim_weight);
 }
 

@@ -269,6 +269,8 @@ Tensor photometric_error_fused(const Tensor& warped, const Tensor& target, doubl
   TORCH_CHECK(warped.size(2) >= 2 && warped.size(3) >= 2, "photometric_error: images must be at least 2 x 2, got ",
               warped.sizes());
   TORCH_CHECK(warped.scalar_type() == target.scalar_type(), "photometric_error: warped and target must have one dtype");
+  TORCH_CHECK(warped.is_cpu() && target.is_cpu(), "photometric_error_fused: CPU tensors only, got ", warped.device(),
+              " and ", target.device(), " (photometric_error picks the ATen form elsewhere)");
   TORCH_CHECK(ssim_weight >= 0 && ssim_weight <= 1, "photometric_error: ssim_weight must be in [0, 1], got ",
               ssim_weight);
   return PhotometricFunction::apply(warped, target, ssim_weight);

@@ -221,11 +221,14 @@ PoseExpOutput PoseExpNetImpl::forward(const torch::Tensor& target, const torch::
       // conv2 over [conv1's features, the cost volume]: the volume is a
       // constant of the step, so its channels get no input gradient.
       const auto& conv = *encoder[i]->ptr<nn::Conv2dImpl>(0);
-      const auto& pad = c10::get<torch::ExpandingArray<2>>(conv.options.padding());
-      TORCH_CHECK(c10::holds_alternative<torch::enumtype::kZeros>(conv.options.padding_mode()) &&
-                      pad->at(0) == pad->at(1) && conv.options.stride()->at(0) == conv.options.stride()->at(1),
-                  "PoseExpNet conv2: conv2d_head_grad takes square strides and zero padding only");
-      x = conv2d_head_grad(x, costs, conv.weight, conv.bias, conv.options.stride()->at(0), pad->at(0));
+      const auto* pad = c10::get_if<torch::ExpandingArray<2>>(&conv.options.padding());
+      TORCH_CHECK(pad && c10::holds_alternative<torch::enumtype::kZeros>(conv.options.padding_mode()) &&
+                      (*pad)->at(0) == (*pad)->at(1) && conv.options.stride()->at(0) == conv.options.stride()->at(1) &&
+                      conv.options.dilation()->at(0) == 1 && conv.options.dilation()->at(1) == 1 &&
+                      conv.options.groups() == 1,
+                  "PoseExpNet conv2: conv2d_head_grad takes explicit zero padding, square strides, no dilation and "
+                  "one group only");
+      x = conv2d_head_grad(x, costs, conv.weight, conv.bias, conv.options.stride()->at(0), (*pad)->at(0));
       for (auto it = encoder[i]->begin() + 1; it != encoder[i]->end(); ++it) x = it->forward(x);
     } else {
       x = encoder[i]->forward(x);

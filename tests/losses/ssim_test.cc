@@ -131,6 +131,8 @@ TEST(FusedPhotometric, RefusesMismatchedImages) {
   EXPECT_THROW(photometric_error_fused(x, x.narrow(3, 0, 4), 0.85), c10::Error);
   EXPECT_THROW(photometric_error_fused(x, x.to(torch::kFloat64), 0.85), c10::Error);
   EXPECT_THROW(photometric_error_fused(x, x, 1.5), c10::Error);
+  const auto elsewhere = torch::empty({1, 3, 6, 8}, torch::TensorOptions().device(torch::kMeta));
+  EXPECT_THROW(photometric_error_fused(x, elsewhere, 0.85), c10::Error);  // not read from the CPU
 }
 
 }  // namespace

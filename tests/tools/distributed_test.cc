@@ -136,8 +136,8 @@ TEST(Distributed, KillingARankStopsTheOtherWithAMessage) {
   // rank 0 must exit non-zero, naming the failed collective, well within its
   // 20 s timeout plus start-up.
   const std::string metrics = (dir / "run" / "metrics.csv").string();
-  const std::string wait_two_steps = "for i in $(seq 1200); do [ \"$(wc -l < " + metrics +
-                                     " 2>/dev/null || echo 0)\" -ge 3 ] && break; sleep 0.1; done; ";
+  const std::string wait_two_steps = "for i in $(seq 1200); do [ \"$(wc -l 2>/dev/null < " + metrics +
+                                     " || echo 0)\" -ge 3 ] && break; sleep 0.1; done; ";
   const auto r = run_shell("{ (" + env + "RANK=1 " + cli + " --threads 1 train --config " + cfg + " --out " +
                            (dir / "run").string() + " --no-progress > /dev/null 2>&1 & p=$!; " + wait_two_steps +
                            "echo killing_rank1_at=$(date +%s.%N); kill -9 $p) & " + env + "RANK=0 timeout 120 " + cli +
