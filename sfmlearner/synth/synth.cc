@@ -472,7 +472,16 @@ Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
     std::seed_seq wseq{static_cast<uint32_t>(o.seed), 0x3a17c0deu};
     std::mt19937_64 wrng(wseq);
     auto wu = [&](double a, double b) { return a + (b - a) * u(wrng); };
-    for (double cs = s_lo + wu(0, 100 / o.waiting_cars); cs < s_hi; cs += wu(0.5, 1.5) * 100 / o.waiting_cars) {
+    const double frames = static_cast<double>(poses.size());
+    for (double cs = s_lo + wu(0, 100 / o.waiting_cars); cs < s_hi;
+         cs += std::max(6.0, wu(0.5, 1.5) * 100 / o.waiting_cars)) {  // 6 m: a car's length and a gap
+      // Not where an oncoming car drives in this lane during the drive.
+      bool crossed = false;
+      for (const auto& m : sc.movers) {
+        const double a = m.s0, b = m.s0 + m.speed * (frames - 1);
+        if (!m.leads && cs > std::min(a, b) - 5 && cs < std::max(a, b) + 5) crossed = true;
+      }
+      if (crossed) continue;
       const double lat = -(sc.road_offset_at(cs) + sc.road_half * wu(0.4, 0.6));
       Vector3d pos, f;
       sc.path.at(cs, lat, pos, f);
@@ -1024,6 +1033,7 @@ SynthSummary generate(const SynthOptions& o) {
   if (o.out_dir.empty()) throw OptionError("synth: {out_dir} is required");
   if (o.frames < 1) throw OptionError("synth: {frames} must be >= 1");
   if (o.width < 32 || o.height < 32) throw OptionError("synth: {width} and {height} must be >= 32");
+  if (!(o.waiting_cars >= 0 && o.waiting_cars <= 20)) throw OptionError("synth: {waiting_cars} must be in [0, 20]");
   ensure_writable_folder(o.out_dir);
   if (const int n = remove_stale_temporaries(o.out_dir, /*recursive=*/true)) {
     spdlog::info("removed {} half-written file(s) an interrupted run left in {}", n, o.out_dir);
