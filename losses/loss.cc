@@ -71,13 +71,12 @@ Tensor ssim_distance_reference(const Tensor& x, const Tensor& y) {
 }
 
 Tensor photometric_error(const Tensor& warped, const Tensor& target, double ssim_weight) {
-  if (ssim_weight <= 0) return (warped - target).abs().mean(1, true);  // the reference: L1 on [-1, 1]
-  if (warped.is_cpu() && target.is_cpu()) return photometric_error_fused(warped, target, ssim_weight);
+  if (ssim_weight > 0 && warped.is_cpu() && target.is_cpu()) return photometric_error_fused(warped, target, ssim_weight);
   return photometric_error_reference(warped, target, ssim_weight);
 }
 
 Tensor photometric_error_reference(const Tensor& warped, const Tensor& target, double ssim_weight) {
-  if (ssim_weight <= 0) return (warped - target).abs().mean(1, true);
+  if (ssim_weight <= 0) return (warped - target).abs().mean(1, true);  // the reference: L1 on [-1, 1]
   // SSIM's constants (0.01^2, 0.03^2) assume intensities in [0, 1], as in
   // monodepth2; on [-1, 1] mid-grey means sit near 0 and its luminance term
   // becomes unstable. Both terms are taken on [0, 1].

@@ -359,9 +359,8 @@ Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
     sc.ego_arc.push_back(sc.ego_arc.back() + d.norm());
   }
 
-  auto clear_of_path = [&](const Box& b) {
-    const double need = sc.road_half - sc.road_offset - sc.offset_swing + 0.6;
-    // The box footprint must not come within the road of any path sample.
+  // The box footprint must not come within `need` metres of any path sample.
+  auto clear_of_path = [&](const Box& b, double need) {
     for (const auto& q : sc.path.p) {
       const Vector3d d = b.R.transpose() * (q - b.center);
       const double ex = std::max(0.0, std::abs(d.x()) - b.half.x()), ez = std::max(0.0, std::abs(d.z()) - b.half.z());
@@ -369,11 +368,12 @@ Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
     }
     return true;
   };
+  const double roadside = sc.road_half - sc.road_offset - sc.offset_swing + 0.6;  // beside the road
   auto place = [&](double s, double lat, const Vector3d& size, double lift, Material m, const Vector3d& color) {
     Vector3d pos, f;
     sc.path.at(s, lat, pos, f);
     Box b = make_box(pos, f, size, lift, m, color, ++next_seed);
-    if (!clear_of_path(b)) return false;
+    if (!clear_of_path(b, roadside)) return false;
     sc.statics.push_back(b);
     return true;
   };
@@ -488,13 +488,7 @@ Scene build_scene(const std::vector<Matrix4d>& poses, const SynthOptions& o) {
       const Vector3d color = random_color(wrng, 0.2, 0.9, 0.6);
       Box body = make_box(pos, f, Vector3d(4.2, 0.9, 1.8), 0.25, kCar, color, ++next_seed);
       // Never on the camera's path (a turn can bring the other lane across it).
-      bool clear = true;
-      for (const auto& q : sc.path.p) {
-        const Vector3d d = body.R.transpose() * (q - body.center);
-        const double ex = std::max(0.0, std::abs(d.x()) - body.half.x()), ez = std::max(0.0, std::abs(d.z()) - body.half.z());
-        if (std::hypot(ex, ez) < 1.6) clear = false;
-      }
-      if (!clear) continue;
+      if (!clear_of_path(body, 1.6)) continue;
       sc.statics.push_back(body);
       Vector3d cpos, cf;
       sc.path.at(cs - 0.3, lat, cpos, cf);
