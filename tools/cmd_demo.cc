@@ -27,6 +27,11 @@ void add_demo_command(CLI::App& app) {
   cmd->add_option("--speed", o->speed, "Top speed of every synthetic drive (speeds vary from 0 to it, as KITTI's do), metres per frame (10 Hz)")
       ->capture_default_str()
       ->check(CLI::Range(0.05, 3.0));
+  cmd->add_option("--waiting-cars", o->waiting_cars,
+                  "Static cars per 100 m standing in the other lane of the training drives (the held-out drive "
+                  "and the odometry sequence have none)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 20.0));
   cmd->callback([o] {
     const auto r = run_demo(*o);
     std::printf("%s", r.table.c_str());

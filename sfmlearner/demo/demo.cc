@@ -70,9 +70,10 @@ std::string world_key(const DemoOptions& o) {
   char b[512];
   std::snprintf(b, sizeof(b),
                 "world v3: %d training drives x %d frames, test drive %d frames, odometry %d frames, %dx%d, "
-                "trajectory drive, top speed %.3f m/frame, %d moving cars\n",
+                "trajectory drive, top speed %.3f m/frame, %d moving cars, %.3f waiting cars per 100 m in the "
+                "training drives\n",
                 o.train_drives, o.frames_per_drive, o.test_frames, o.odometry_frames, o.image_width, o.image_height,
-                o.speed, kMovingCars);
+                o.speed, kMovingCars, o.waiting_cars);
   return b;
 }
 
@@ -100,6 +101,7 @@ void synthesise(const DemoOptions& o, const fs::path& world, const fs::path& odo
       s.drive = d;
       s.seed = static_cast<uint64_t>(d);
       s.frames = o.frames_per_drive;
+      s.waiting_cars = o.waiting_cars;
       spdlog::info("demo: synthesising training drive {} ({} frames)", d, s.frames);
       synth::generate(s);
     }

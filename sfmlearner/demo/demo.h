@@ -22,6 +22,9 @@ struct DemoOptions {
   int test_frames = 150;
   int odometry_frames = 200;
   double speed = 1.5;      // top speed of every synthetic drive, metres per frame (10 Hz; KITTI's ~54 km/h)
+  // Static cars per 100 m standing in the other lane of the training drives
+  // (synth --waiting-cars); the held-out drive and the odometry sequence have none.
+  double waiting_cars = 0;
   int image_width = 624;   // synthetic images (intrinsics scaled from the KITTI rig)
   int image_height = 188;
   int threads = 2;

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <map>
 #include <vector>
 
 #include "sfmlearner/core/text_io.h"
@@ -177,6 +178,50 @@ TEST(DemoCli, EachRunTrainsOnSnippetsOfItsOwnLengthPreparedOnce) {
     EXPECT_EQ(j["pose"]["snippets"].get<int>(), 16);  // 5-frame snippets of the 20-frame sequence
     EXPECT_EQ(j["depth"]["images"].get<int>(), 4);
   }
+}
+
+// `--waiting-cars` stands cars in the other lane of the training drives alone:
+// the world is made again (its key names the option), the training drives'
+// frames change and the held-out drive and the odometry sequence stay as they
+// were, pixel for pixel, so the baselines the demo is judged by are the same.
+TEST(DemoCli, WaitingCarsChangeTheTrainingDrivesAlone) {
+  sfm::testing::TempDir dir;
+  const std::string args = tiny_demo(dir / "demo") + " --set train.steps=2 --set train.val_every=0 "
+                                                     "--set train.checkpoint_every=2 --pose-set train.steps=2";
+  const auto plain = sfm::testing::run_cli(args);
+  ASSERT_EQ(plain.exit_code, 0) << plain.output;
+  const auto frames = [&](const fs::path& folder) {
+    std::map<std::string, std::string> bytes;
+    for (const auto& e : fs::recursive_directory_iterator(folder))
+      if (e.path().extension() == ".png")
+        bytes[fs::relative(e.path(), folder).string()] = read_text_file(e.path().string());
+    return bytes;
+  };
+  const fs::path raw = dir / "demo/world_kitti_raw/2011_09_26";
+  const auto train0 = frames(raw / "2011_09_26_drive_0001_sync/image_02"),
+             test0 = frames(raw / "2011_09_26_drive_0090_sync/image_02"),
+             odom0 = frames(dir / "demo/world_kitti_odometry");
+  ASSERT_EQ(train0.size(), 30u);
+  ASSERT_EQ(test0.size(), 20u);
+  ASSERT_GE(odom0.size(), 20u);  // image_2 and any others
+  const auto waiting = sfm::testing::run_cli(args + " --waiting-cars 20");
+  ASSERT_EQ(waiting.exit_code, 0) << waiting.output;
+  EXPECT_NE(waiting.output.find("the synthetic world in"), std::string::npos) << waiting.output;
+  EXPECT_EQ(waiting.output.find("reusing the synthetic world"), std::string::npos) << waiting.output;
+  EXPECT_EQ(waiting.output.find("reusing the training snippets"), std::string::npos) << waiting.output;
+  const auto train1 = frames(raw / "2011_09_26_drive_0001_sync/image_02");
+  ASSERT_EQ(train1.size(), train0.size());
+  int changed = 0;
+  for (const auto& [name, png] : train0) changed += train1.at(name) != png;
+  EXPECT_GT(changed, 0);
+  EXPECT_TRUE(frames(raw / "2011_09_26_drive_0090_sync/image_02") == test0);
+  EXPECT_TRUE(frames(dir / "demo/world_kitti_odometry") == odom0);
+  EXPECT_NE(read_text_file((raw.parent_path() / "synth_key.txt").string()).find("20.000 waiting cars per 100 m"),
+            std::string::npos);
+  // The same range as synth's.
+  const auto over = sfm::testing::run_cli(args + " --waiting-cars 21");
+  EXPECT_NE(over.exit_code, 0);
+  EXPECT_NE(over.output.find("--waiting-cars"), std::string::npos) << over.output;
 }
 
 // Both models are scored at one size: a pose config of another size is
