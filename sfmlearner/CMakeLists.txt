@@ -51,7 +51,7 @@ sfm_stage(sfm_eval
   PUBLIC sfm_metrics sfm_losses
   PRIVATE sfm_deploy spdlog::spdlog ${SFM_MATIO_LIB})
 sfm_stage(sfm_train
-  SOURCES train/bench.cc train/distributed.cc train/heldout.cc train/trainer.cc
+  SOURCES train/bench.cc train/distributed.cc train/heldout.cc train/local_ranks.cc train/trainer.cc
   PUBLIC sfm_data
   PRIVATE sfm_eval sfm_deploy sfm_metrics spdlog::spdlog)
 sfm_stage(sfm_demo

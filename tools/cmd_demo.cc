@@ -32,6 +32,11 @@ void add_demo_command(CLI::App& app) {
                   "and the odometry sequence have none)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 20.0));
+  cmd->add_option("--ranks", o->ranks,
+                  "Train each model as this many data-parallel ranks on this machine (the batch and the threads "
+                  "split between them; see BENCHMARKS.md)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 16));
   cmd->callback([o] {
     const auto r = run_demo(*o);
     std::printf("%s", r.table.c_str());

@@ -2,7 +2,6 @@
 // does): each is this executable with RANK, WORLD_SIZE, LOCAL_RANK,
 // MASTER_ADDR and MASTER_PORT set.
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -13,23 +12,11 @@
 #include <vector>
 
 #include "sfmlearner/core/error.h"
+#include "sfmlearner/train/local_ranks.h"
 #include "tools/commands.h"
-
-extern char** environ;
 
 namespace sfm::tools {
 
-namespace {
-
-std::string self_exe() {
-  char buf[4096];
-  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof(buf) - 1);
-  if (n <= 0) throw Error("launch: cannot find this executable (/proc/self/exe)");
-  buf[n] = 0;
-  return buf;
-}
-
-}  // namespace
 
 void add_launch_command(CLI::App& app) {
   struct Args {
@@ -50,34 +37,19 @@ void add_launch_command(CLI::App& app) {
   cmd->add_option("command", a->command, "The sfmlearner subcommand and its options, after --")->required();
   cmd->callback([a] {
     if (a->node_rank < 0 || a->node_rank >= a->nnodes) throw Error("launch: --node-rank must be in [0, --nnodes)");
-    const std::string exe = self_exe();
+    const std::string exe = self_executable();
     const int world = a->nproc * a->nnodes;
     std::vector<pid_t> pids;
     for (int local = 0; local < a->nproc; ++local) {
       const int rank = a->node_rank * a->nproc + local;
-      std::vector<std::string> env;
-      for (char** e = environ; *e; ++e) {
-        const std::string kv = *e;
-        const auto key = kv.substr(0, kv.find('='));
-        if (key != "RANK" && key != "WORLD_SIZE" && key != "LOCAL_RANK" && key != "MASTER_ADDR" && key != "MASTER_PORT")
-          env.push_back(kv);
-      }
-      env.push_back("RANK=" + std::to_string(rank));
-      env.push_back("WORLD_SIZE=" + std::to_string(world));
-      env.push_back("LOCAL_RANK=" + std::to_string(local));
-      env.push_back("MASTER_ADDR=" + a->addr);
-      env.push_back("MASTER_PORT=" + std::to_string(a->port));
       std::vector<std::string> args{exe};
       args.insert(args.end(), a->command.begin(), a->command.end());
-      std::vector<char*> argv, envp;
-      for (auto& s : args) argv.push_back(s.data());
-      argv.push_back(nullptr);
-      for (auto& s : env) envp.push_back(s.data());
-      envp.push_back(nullptr);
       pid_t pid = 0;
-      if (::posix_spawn(&pid, exe.c_str(), nullptr, nullptr, argv.data(), envp.data()) != 0) {
+      try {
+        pid = spawn_rank(args, rank, world, local, a->addr, a->port);
+      } catch (const Error& e) {
         for (pid_t p : pids) ::kill(p, SIGTERM);
-        throw Error("launch: cannot start rank " + std::to_string(rank));
+        throw Error(std::string("launch: ") + e.what());
       }
       pids.push_back(pid);
     }

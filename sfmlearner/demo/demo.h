@@ -28,6 +28,10 @@ struct DemoOptions {
   int image_width = 624;   // synthetic images (intrinsics scaled from the KITTI rig)
   int image_height = 188;
   int threads = 2;
+  // Each training run as this many data-parallel ranks on this host (the
+  // sfmlearner executable started beside this process), the batch split
+  // between them and the threads too; 1: one process.
+  int ranks = 1;
 };
 
 struct DemoResult {

@@ -224,6 +224,43 @@ TEST(DemoCli, WaitingCarsChangeTheTrainingDrivesAlone) {
   EXPECT_NE(over.output.find("--waiting-cars"), std::string::npos) << over.output;
 }
 
+// `--ranks 2`: each run as two data-parallel ranks on this machine, the
+// global batch split between them (2 + 2, one thread each), keyed apart from
+// a one-process run; a batch the ranks cannot split is refused before any work.
+TEST(DemoCli, RanksSplitEachRunsBatchAndThreads) {
+  sfm::testing::TempDir dir;
+  const std::string args = tiny_demo(dir / "demo") + " --set train.steps=6 --set train.val_every=0 "
+                                                     "--set train.checkpoint_every=3";
+  const auto two = sfm::testing::run_cli(args + " --ranks 2");
+  ASSERT_EQ(two.exit_code, 0) << two.output;
+  EXPECT_NE(two.output.find("data-parallel: 2 ranks"), std::string::npos) << two.output;
+  EXPECT_NE(two.output.find("batch 2 x 2 rank(s)"), std::string::npos) << two.output;
+  for (const char* run : {"run", "run_pose"}) {
+    const auto cfg = read_text_file((dir / "demo" / run / "config.yaml").string());
+    EXPECT_NE(cfg.find("batch_size: 2\n"), std::string::npos) << run << "\n" << cfg;
+    EXPECT_NE(cfg.find("threads: 1\n"), std::string::npos) << run << "\n" << cfg;
+    EXPECT_FALSE(fs::exists(dir / "demo" / run / "ranks_config.yaml")) << run;
+    EXPECT_TRUE(fs::exists(dir / "demo" / run / "ckpt_00000006.pt")) << run;
+  }
+  const auto j = nlohmann::json::parse(read_text_file((dir / "demo/results.json").string()));
+  EXPECT_EQ(j["training"]["ranks"].get<int>(), 2);
+  EXPECT_EQ(j["training"]["end_step"].get<int>(), 6);
+  EXPECT_EQ(j["training_pose"]["end_step"].get<int>(), 6);
+  EXPECT_GT(j["depth"]["ours"]["abs_rel"].get<double>(), 0.0);
+  // One process is another run: trained again, not resumed from the ranks' checkpoints.
+  const auto one = sfm::testing::run_cli(args);
+  ASSERT_EQ(one.exit_code, 0) << one.output;
+  EXPECT_NE(one.output.find("reusing the training snippets"), std::string::npos) << one.output;
+  EXPECT_EQ(one.output.find("resumed from"), std::string::npos) << one.output;
+  EXPECT_EQ(one.output.find("data-parallel"), std::string::npos) << one.output;
+  EXPECT_NE(read_text_file((dir / "demo/run/config.yaml").string()).find("batch_size: 4\n"), std::string::npos);
+  const auto three = sfm::testing::run_cli(tiny_demo(dir / "three") + " --ranks 3");
+  EXPECT_NE(three.exit_code, 0);
+  EXPECT_NE(three.output.find("demo.yaml: optim.batch_size 4 does not split between 3 ranks"), std::string::npos)
+      << three.output;
+  EXPECT_FALSE(fs::exists(dir / "three/world_kitti_raw"));
+}
+
 // Both models are scored at one size: a pose config of another size is
 // refused before any work, naming the file.
 TEST(DemoCli, PoseConfigMustShareTheDepthRunsSize) {
