@@ -3,6 +3,7 @@
 
 #include "sfmlearner/core/config.h"
 #include "sfmlearner/core/error.h"
+#include "sfmlearner/train/local_ranks.h"
 #include "sfmlearner/train/trainer.h"
 #include "tools/commands.h"
 
@@ -29,6 +30,7 @@ void add_train_command(CLI::App& app) {
   cmd->add_option("--resume-from", a->resume_from, "Continue from this checkpoint file");
   cmd->add_flag("--no-progress", a->no_progress, "No progress bar or progress lines");
   cmd->callback([a] {
+    die_with_this_parent();  // a rank the demo started ends with the demo
     auto overrides = a->overrides;
     if (!a->out.empty()) overrides.push_back("train.out_dir=" + a->out);
     const Config config = load_config(a->config, overrides);

@@ -3,12 +3,14 @@
 #include <netinet/in.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <spdlog/spdlog.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <vector>
 
@@ -55,13 +57,15 @@ std::string exit_text(int status) {
 }  // namespace
 
 int spawn_rank(const std::vector<std::string>& args_in, int rank, int world_size, int local_rank,
-               const std::string& master_addr, int master_port) {
+               const std::string& master_addr, int master_port, bool die_with_parent) {
   std::vector<std::string> env;
   for (char** e = environ; *e; ++e) {
     const std::string kv = *e, key = kv.substr(0, kv.find('='));
-    if (key != "RANK" && key != "WORLD_SIZE" && key != "LOCAL_RANK" && key != "MASTER_ADDR" && key != "MASTER_PORT")
+    if (key != "RANK" && key != "WORLD_SIZE" && key != "LOCAL_RANK" && key != "MASTER_ADDR" && key != "MASTER_PORT" &&
+        key != "SFM_DIE_WITH_PARENT")
       env.push_back(kv);
   }
+  if (die_with_parent) env.push_back("SFM_DIE_WITH_PARENT=" + std::to_string(::getpid()));
   env.push_back("RANK=" + std::to_string(rank));
   env.push_back("WORLD_SIZE=" + std::to_string(world_size));
   env.push_back("LOCAL_RANK=" + std::to_string(local_rank));
@@ -78,6 +82,13 @@ int spawn_rank(const std::vector<std::string>& args_in, int rank, int world_size
     throw Error("cannot start rank " + std::to_string(rank) + " (" + args[0] + ")");
   }
   return pid;
+}
+
+void die_with_this_parent() {
+  const char* v = std::getenv("SFM_DIE_WITH_PARENT");
+  if (!v || !*v) return;
+  ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+  if (std::to_string(::getppid()) != v) ::raise(SIGKILL);  // the parent ended before the line above
 }
 
 TrainSummary run_training_local_ranks(const Config& config, const TrainRunOptions& options, int ranks,
@@ -104,7 +115,7 @@ TrainSummary run_training_local_ranks(const Config& config, const TrainRunOption
     }
     pid_t pid = 0;
     try {
-      pid = spawn_rank(args, rank, ranks, rank, "127.0.0.1", port);
+      pid = spawn_rank(args, rank, ranks, rank, "127.0.0.1", port, /*die_with_parent=*/true);
     } catch (const Error&) {
       stop_all();
       throw;

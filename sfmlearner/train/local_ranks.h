@@ -18,8 +18,15 @@ std::string self_executable();
 // Starts `args` (args[0] the executable) as one rank of a data-parallel job:
 // this process's environment with torchrun's RANK, WORLD_SIZE, LOCAL_RANK,
 // MASTER_ADDR and MASTER_PORT set. Returns its pid; throws if it cannot start.
+// die_with_parent: SFM_DIE_WITH_PARENT=<this pid> is set too, and the rank
+// (die_with_this_parent(), at the start of `train`) ends when this process
+// does, however it ends, instead of waiting out the rendezvous timeout.
 int spawn_rank(const std::vector<std::string>& args, int rank, int world_size, int local_rank,
-               const std::string& master_addr, int master_port);
+               const std::string& master_addr, int master_port, bool die_with_parent = false);
+
+// In a process started with SFM_DIE_WITH_PARENT=<pid>: SIGKILL when that
+// parent ends (and at once if it already has). Without the variable, nothing.
+void die_with_this_parent();
 
 // Trains `config` (its own optim.batch_size per rank, its own train.threads)
 // as `ranks` ranks: rank 0 in this process (so its summary is returned and

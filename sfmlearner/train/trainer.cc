@@ -704,7 +704,7 @@ TrainSummary run_training(const Config& config, const TrainRunOptions& options) 
     const std::string ckpt = options.resume_from.empty() ? latest_checkpoint(out.string()) : options.resume_from;
     if (ckpt.empty()) throw OptionError(out.string() + ": {resume}: no checkpoint (ckpt_<step>.pt) to resume from");
     trainer.load_checkpoint(ckpt);
-    spdlog::info("resumed from {} at step {}", ckpt, trainer.step());
+    if (options.is_main_rank()) spdlog::info("resumed from {} at step {}", ckpt, trainer.step());
   }
 
   // A data-parallel job: rank 0's weights everywhere, gradients averaged every

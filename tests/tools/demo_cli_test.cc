@@ -248,7 +248,7 @@ TEST(DemoCli, RanksSplitEachRunsBatchAndThreads) {
   EXPECT_EQ(j["training_pose"]["end_step"].get<int>(), 6);
   EXPECT_GT(j["depth"]["ours"]["abs_rel"].get<double>(), 0.0);
   // One process is another run: trained again, not resumed from the ranks' checkpoints.
-  const auto one = sfm::testing::run_cli(args);
+  const auto one = sfm::testing::run_cli(args + " --ranks 1");
   ASSERT_EQ(one.exit_code, 0) << one.output;
   EXPECT_NE(one.output.find("reusing the training snippets"), std::string::npos) << one.output;
   EXPECT_EQ(one.output.find("resumed from"), std::string::npos) << one.output;
@@ -259,6 +259,34 @@ TEST(DemoCli, RanksSplitEachRunsBatchAndThreads) {
   EXPECT_NE(three.output.find("demo.yaml: optim.batch_size 4 does not split between 3 ranks"), std::string::npos)
       << three.output;
   EXPECT_FALSE(fs::exists(dir / "three/world_kitti_raw"));
+}
+
+// The demo's other rank ends with the demo, however the demo ends (SIGKILL
+// here): mid-run, where the broken connection ends it, and just as it is
+// started, before the rendezvous, where it would otherwise wait out the
+// rendezvous timeout (300 s) and the parent-death signal ends it.
+TEST(DemoCli, ItsOtherRankEndsWithTheDemo) {
+  for (const bool mid_run : {true, false}) {
+    SCOPED_TRACE(mid_run ? "killed mid-run" : "killed as the rank starts");
+    sfm::testing::TempDir dir;
+    const std::string metrics = (dir / "demo/run/metrics.csv").string(),
+                      rank_config = (dir / "demo/run/ranks_confi").string() + "?.yaml";  // a glob, as above
+    // The rank's command line names run/ranks_config.yaml; the bracket keeps
+    // grep's own command line from matching.
+    const std::string rank_alive =
+        "grep -als '" + (dir / "demo/run/ranks_confi").string() + "[g].yaml' /proc/[0-9]*/cmdline > /dev/null";
+    const std::string wait_for =
+        mid_run ? "for i in $(seq 1200); do [ \"$(wc -l 2>/dev/null < " + metrics +
+                      " || echo 0)\" -ge 3 ] && break; sleep 0.1; done; " + rank_alive + " && echo rank_running; "
+                : "for i in $(seq 12000); do [ -e " + rank_config + " ] && break; sleep 0.01; done; echo rank_running; ";
+    const auto r = sfm::testing::run_shell(
+        "{ " + std::string(SFM_CLI) + " " + tiny_demo(dir / "demo") +
+        " --ranks 2 --set train.steps=100000 --set train.val_every=0 --set train.log_every=1 > /dev/null 2>&1 & "
+        "p=$!; " + wait_for + "kill -9 $p; wait $p; "
+        "for i in $(seq 100); do " + rank_alive + " || { echo rank_gone_after=$i; break; }; sleep 0.1; done; } 2>&1");
+    EXPECT_NE(r.output.find("rank_running"), std::string::npos) << r.output;
+    EXPECT_NE(r.output.find("rank_gone_after="), std::string::npos) << r.output;
+  }
 }
 
 // Both models are scored at one size: a pose config of another size is
