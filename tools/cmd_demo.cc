@@ -6,6 +6,7 @@ namespace sfm::tools {
 
 void add_demo_command(CLI::App& app) {
   auto o = std::make_shared<DemoOptions>();
+  o->ranks = 2;  // two one-thread ranks train the demo's narrow networks faster than one two-thread process
   auto* cmd = app.add_subcommand(
       "demo", "Synthesise a KITTI-format world, train on it, evaluate depth and pose against their baselines, "
               "and draw the results (the README's first command)");
@@ -33,8 +34,9 @@ void add_demo_command(CLI::App& app) {
       ->capture_default_str()
       ->check(CLI::Range(0.0, 20.0));
   cmd->add_option("--ranks", o->ranks,
-                  "Train each model as this many data-parallel ranks on this machine (the batch and the threads "
-                  "split between them; see BENCHMARKS.md)")
+                  "Train each model as this many data-parallel ranks on this machine, the batch and the threads "
+                  "split between them (two ranks of one thread: the loop 1.22 x faster than one process of two, "
+                  "BENCHMARKS.md; 1: one process)")
       ->capture_default_str()
       ->check(CLI::Range(1, 16));
   cmd->callback([o] {
