@@ -36,7 +36,7 @@ void add_demo_command(CLI::App& app) {
   cmd->add_option("--ranks", o->ranks,
                   "Train each model as this many data-parallel ranks on this machine, the batch and the threads "
                   "split between them (two ranks of one thread: the loop 1.22 x faster than one process of two, "
-                  "BENCHMARKS.md; 1: one process)")
+                  "BENCHMARKS.md; 1: one process; a GPU run or one under train.max_seconds trains in one process)")
       ->capture_default_str()
       ->check(CLI::Range(1, 16));
   cmd->callback([o] {

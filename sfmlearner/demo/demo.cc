@@ -128,17 +128,29 @@ void synthesise(const DemoOptions& o, const fs::path& world, const fs::path& odo
   }
 }
 
-// With several ranks each takes its share of the batch (the same global
-// batch) and of the threads.
-void split_between_ranks(const DemoOptions& o, const std::string& file, Config& c) {
+// How many ranks train `c`: --ranks on the CPU, one process on a GPU (the
+// ranks would share its one device) or under a time budget (each rank's
+// clock would stop it at its own step). With several ranks each takes its
+// share of the batch (the same global batch) and of the threads.
+int split_between_ranks(const DemoOptions& o, const std::string& file, Config& c) {
   if (o.ranks < 1) throw Error("demo: ranks must be at least 1, not " + std::to_string(o.ranks));
-  if (o.ranks == 1) return;
+  if (o.ranks == 1) return 1;
+  if (resolve_device(c.train.device).type() != torch::kCPU) {
+    spdlog::info("demo: {} trains in one process on {} (--ranks {} splits training on the CPU)", file,
+                 c.train.device, o.ranks);
+    return 1;
+  }
+  if (c.train.max_seconds > 0) {
+    spdlog::info("demo: {} trains in one process (train.max_seconds is one process's time budget)", file);
+    return 1;
+  }
   if (c.optim.batch_size % o.ranks != 0) {
     fail(file, "optim.batch_size " + std::to_string(c.optim.batch_size) + " does not split between " +
                    std::to_string(o.ranks) + " ranks: expected a multiple of " + std::to_string(o.ranks));
   }
   c.optim.batch_size /= o.ranks;
   c.train.threads = std::max(1, o.threads / o.ranks);
+  return o.ranks;
 }
 
 }  // namespace
@@ -174,7 +186,8 @@ DemoResult run_demo(const DemoOptions& o) {
   };
   overrides.insert(overrides.end(), o.overrides.begin(), o.overrides.end());  // the user's --set wins
   Config config = load_config(o.config, overrides);
-  split_between_ranks(o, o.config, config);
+  const int ranks = split_between_ranks(o, o.config, config);
+  int pose_ranks = ranks;
   // Two models, as the paper trains them: the pose model in its own run,
   // with its own recipe (docs/EXPERIMENTS.md: without automasking and with its
   // motion on a car's arc the pose learns the turns; with automasking, depth
@@ -198,7 +211,7 @@ DemoResult run_demo(const DemoOptions& o) {
     own_pose_snippets = load_config(pose_config_path, po).data.seq_length != config.data.seq_length;
     if (own_pose_snippets) po.push_back("data.root=" + prepared_pose.string());
     pose_config = load_config(pose_config_path, po);
-    split_between_ranks(o, pose_config_path, *pose_config);
+    pose_ranks = split_between_ranks(o, pose_config_path, *pose_config);
     const auto& a = config.data;
     const auto& b = pose_config->data;
     if (b.height != a.height || b.width != a.width) {
@@ -222,7 +235,7 @@ DemoResult run_demo(const DemoOptions& o) {
                        "beside --config)");
   }
 
-  const std::string worker = o.ranks > 1 ? self_executable() : "";
+  const std::string worker = std::max(ranks, pose_ranks) > 1 ? self_executable() : "";
   synthesise(o, world, odom);
 
   const fs::path scenes = root / "test_scenes.txt";
@@ -264,7 +277,7 @@ DemoResult run_demo(const DemoOptions& o) {
   tr.resume = stage_is_current(run, "run_key.txt", run_key, "training run") && !latest_checkpoint(run.string()).empty();
   fs::create_directories(run);
   write_file_atomic((run / "run_key.txt").string(), run_key);
-  const auto ts = run_training_local_ranks(config, tr, o.ranks, worker);
+  const auto ts = run_training_local_ranks(config, tr, ranks, worker);
   const std::string ckpt = latest_checkpoint(run.string());
   TrainSummary pose_ts = ts;
   std::string pose_ckpt = ckpt;
@@ -285,7 +298,7 @@ DemoResult run_demo(const DemoOptions& o) {
                  !latest_checkpoint(run_pose.string()).empty();
     fs::create_directories(run_pose);
     write_file_atomic((run_pose / "run_key.txt").string(), pose_key);
-    pose_ts = run_training_local_ranks(*pose_config, ptr, o.ranks, worker);
+    pose_ts = run_training_local_ranks(*pose_config, ptr, pose_ranks, worker);
     pose_ckpt = latest_checkpoint(run_pose.string());
   }
 
@@ -488,7 +501,7 @@ DemoResult run_demo(const DemoOptions& o) {
                    {"last_total", ts.last_total},
                    {"first_photometric", ts.first_photometric},
                    {"last_photometric", ts.last_photometric},
-                   {"ranks", o.ranks}};
+                   {"ranks", ranks}};
   if (two_models) {
     j["training_pose"] = {{"config", pose_config_path},
                           {"start_step", pose_ts.start_step},

@@ -254,6 +254,14 @@ TEST(DemoCli, RanksSplitEachRunsBatchAndThreads) {
   EXPECT_EQ(one.output.find("resumed from"), std::string::npos) << one.output;
   EXPECT_EQ(one.output.find("data-parallel"), std::string::npos) << one.output;
   EXPECT_NE(read_text_file((dir / "demo/run/config.yaml").string()).find("batch_size: 4\n"), std::string::npos);
+  // Under a time budget (as scripts/gpu_train.sh trains) each run is one process.
+  const auto budget = sfm::testing::run_cli(tiny_demo(dir / "budget") + " --ranks 2 --set train.max_seconds=2 "
+                                            "--set train.steps=100000 --set train.val_every=0");
+  ASSERT_EQ(budget.exit_code, 0) << budget.output;
+  EXPECT_NE(budget.output.find("demo.yaml trains in one process (train.max_seconds"), std::string::npos)
+      << budget.output;
+  EXPECT_EQ(budget.output.find("data-parallel"), std::string::npos) << budget.output;
+  EXPECT_EQ(nlohmann::json::parse(read_text_file((dir / "budget/results.json").string()))["training"]["ranks"], 1);
   const auto three = sfm::testing::run_cli(tiny_demo(dir / "three") + " --ranks 3");
   EXPECT_NE(three.exit_code, 0);
   EXPECT_NE(three.output.find("demo.yaml: optim.batch_size 4 does not split between 3 ranks"), std::string::npos)
