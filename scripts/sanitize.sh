@@ -33,14 +33,18 @@ fi
 
 t1=$(date +%s)
 if [[ $stage == all || $stage == test ]]; then
-  # Every test but six long runs that only repeat, for minutes under the
+  # Every test but nine long runs that only repeat, for minutes under the
   # sanitizers, code the rest already exercises: the two demos end to end
-  # (the second's three short demos took 878 s here), the demo's learning
+  # (the second's three short demos took 878 s here), the demo's world with
+  # standing cars and its runs as two ranks (932 s and 963 s here, against a
+  # 1200 s limit; the ranks' start is `launch`'s, sanitized in Distributed),
+  # the demo killed under its other rank (its tiny demo is past the test's
+  # wait for the first steps under the sanitizers), the demo's learning
   # check, the 250-step learning check, the GPU script's two tiny CPU runs
   # (298 s) and the install + consumer build (whose project is not built
   # with the sanitizers).
   ctest --test-dir "$B" --output-on-failure -j "$(nproc)" --timeout 1200 \
-    -E '^(DemoCli\.ShortDemoRunsEndToEndAndReusesItsData|DemoCli\.EachRunTrainsOnSnippetsOfItsOwnLengthPreparedOnce|DemoLearning\..*|TrainCli\.PhotometricLossFallsWithinAFewHundredSteps|GpuTrainScript\..*|Install\.AConsumerProjectFindsLinksAndRuns)$'
+    -E '^(DemoCli\.ShortDemoRunsEndToEndAndReusesItsData|DemoCli\.EachRunTrainsOnSnippetsOfItsOwnLengthPreparedOnce|DemoCli\.WaitingCarsChangeTheTrainingDrivesAlone|DemoCli\.RanksSplitEachRunsBatchAndThreads|DemoCli\.ItsOtherRankEndsWithTheDemo|DemoLearning\..*|TrainCli\.PhotometricLossFallsWithinAFewHundredSteps|GpuTrainScript\..*|Install\.AConsumerProjectFindsLinksAndRuns)$'
   echo "sanitize: unit tests took $(( $(date +%s) - t1 )) s"
 fi
 

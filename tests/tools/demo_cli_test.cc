@@ -270,23 +270,23 @@ TEST(DemoCli, RanksSplitEachRunsBatchAndThreads) {
 }
 
 // The demo's other rank ends with the demo, however the demo ends (SIGKILL
-// here): mid-run, where the broken connection ends it, and just as it is
-// started, before the rendezvous, where it would otherwise wait out the
-// rendezvous timeout (300 s) and the parent-death signal ends it.
+// here): mid-run, where the broken connection ends it, and as soon as the
+// rank's process exists, before the rendezvous, where a rank can otherwise
+// wait out the rendezvous timeout (300 s) and the parent-death signal ends it.
 TEST(DemoCli, ItsOtherRankEndsWithTheDemo) {
   for (const bool mid_run : {true, false}) {
     SCOPED_TRACE(mid_run ? "killed mid-run" : "killed as the rank starts");
     sfm::testing::TempDir dir;
-    const std::string metrics = (dir / "demo/run/metrics.csv").string(),
-                      rank_config = (dir / "demo/run/ranks_confi").string() + "?.yaml";  // a glob, as above
+    const std::string metrics = (dir / "demo/run/metrics.csv").string();
     // The rank's command line names run/ranks_config.yaml; the bracket keeps
     // grep's own command line from matching.
     const std::string rank_alive =
         "grep -als '" + (dir / "demo/run/ranks_confi").string() + "[g].yaml' /proc/[0-9]*/cmdline > /dev/null";
     const std::string wait_for =
-        mid_run ? "for i in $(seq 1200); do [ \"$(wc -l 2>/dev/null < " + metrics +
+        mid_run ? "for i in $(seq 6000); do [ \"$(wc -l 2>/dev/null < " + metrics +
                       " || echo 0)\" -ge 3 ] && break; sleep 0.1; done; " + rank_alive + " && echo rank_running; "
-                : "for i in $(seq 12000); do [ -e " + rank_config + " ] && break; sleep 0.01; done; echo rank_running; ";
+                : "for i in $(seq 60000); do " + rank_alive + " && break; sleep 0.01; done; " + rank_alive +
+                      " && echo rank_running; ";
     const auto r = sfm::testing::run_shell(
         "{ " + std::string(SFM_CLI) + " " + tiny_demo(dir / "demo") +
         " --ranks 2 --set train.steps=100000 --set train.val_every=0 --set train.log_every=1 > /dev/null 2>&1 & "
