@@ -358,6 +358,7 @@ TEST(DispNet, EluDecoderChangesOnlyTheDecodersNonlinearity) {
 // zeros. The same weights then give the same disparity inside and another at
 // the border, where a zero frame no longer enters.
 TEST(DispNet, ReplicatePaddingChangesOnlyTheDecodersBorder) {
+  torch::manual_seed(3);  // the weights too: an unseeded draw left every gradient 0 once in CI
   DispNet zeros(DispNetOptions{0.25});
   DispNet rep(DispNetOptions{0.25, false, Align::Resize, 0, Activation::ReLU, DispOutput::Linear,
                              ConvPadding::Replicate});
